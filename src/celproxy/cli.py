@@ -1,0 +1,192 @@
+"""The ``celproxy`` command line: paths → io → numeric core → io. Thin on purpose."""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+import click
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+from . import __version__
+from .errors import CelproxyError, InputError
+
+console = Console(stderr=True, highlight=False)
+out = Console(highlight=False, soft_wrap=True)
+
+
+def _progress(description: str) -> Callable:
+    """A ``progress(iterable, total=N)`` wrapper showing a rich progress bar on stderr."""
+
+    def wrap(it, total=None):
+        with Progress(TextColumn(description), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                      TimeRemainingColumn(), console=console, transient=True) as prog:
+            task = prog.add_task(description, total=total)
+            for item in it:
+                yield item
+                prog.advance(task)
+
+    return wrap
+
+
+class _Group(click.Group):
+    """Turns celproxy's errors into one line and exit code 2 (tracebacks with ``--debug``)."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except (CelproxyError, OSError) as exc:
+            if ctx.obj and ctx.obj.get("debug"):
+                raise
+            msg = str(exc) if isinstance(exc, CelproxyError) else f"{getattr(exc, 'filename', '') or ''}: {exc.strerror or exc}"
+            console.print(f"[bold red]error:[/] {msg}", markup=True, highlight=False, soft_wrap=True)
+            ctx.exit(2)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--debug", is_flag=True, help="Show full tracebacks on errors.")
+@click.version_option(__version__, prog_name="celproxy")
+@click.pass_context
+def main(ctx: click.Context, debug: bool) -> None:
+    """3D proxies for hand-drawn characters (Jain et al., ACM TOG 2012).
+
+    Attachment points, collision volumes and a skeleton for a drawn sequence, from 2D markers, a
+    motion-capture prior and a guess of the artist's camera.
+    """
+    ctx.ensure_object(dict)
+    ctx.obj["debug"] = debug
+
+
+# ------------------------------------------------------------------------------------------ info
+
+def _print_info(d: dict) -> None:
+    table = Table(show_header=False, box=None, pad_edge=False)
+    table.add_column(style="bold")
+    table.add_column()
+    for k, v in d.items():
+        if isinstance(v, dict):
+            v = ", ".join(f"{a}={b}" for a, b in v.items()) or "-"
+        elif isinstance(v, list):
+            v = ", ".join(map(str, v)) or "-"
+        table.add_row(k.replace("_", " "), str(v))
+    out.print(table)
+
+
+@main.command()
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+@click.option("--markers-map", type=click.Path(path_type=Path), help="JSON/YAML {marker: joint} overrides for the rig.")
+def info(file: Path, as_json: bool, markers_map: Path | None) -> None:
+    """Describe a BVH clip, a drawing or a camera file.
+
+    For BVH: frames, fps, duration, joints, units, up axis, the marker profile detected and which
+    canonical markers it maps. For a drawing: frames, markers, visibility counts, image size.
+    """
+    from .io.describe import describe_file
+
+    d = describe_file(file, str(markers_map) if markers_map else None)
+    if as_json:
+        out.print_json(json.dumps(d))
+    else:
+        _print_info(d)
+
+
+# ---------------------------------------------------------------------------------------- import
+
+@main.command("import")
+@click.argument("fmt", metavar="FORMAT", type=click.Choice(["coco", "openpose", "charactergan", "animated-drawings"]))
+@click.argument("src", type=click.Path(path_type=Path))
+@click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="The drawing file to write.")
+@click.option("--fps", type=float, help="Drawing frame rate (default: the format's usual rate).")
+@click.option("--image-size", nargs=2, type=int, metavar="W H", help="Image size, when the source has none.")
+@click.option("--layout", type=click.Choice(["auto", "body25", "body25b", "coco18"]), default="auto", show_default=True, help="OpenPose keypoint layout.")
+@click.option("--min-confidence", type=float, help="OpenPose: keypoints below this confidence are not visible.")
+@click.option("--images-dir", type=click.Path(path_type=Path), help="OpenPose: folder of the frames' images.")
+def import_(fmt: str, src: Path, output: Path, fps: float | None, image_size, layout: str,
+            min_confidence: float | None, images_dir: Path | None) -> None:
+    """Turn annotations from another tool into a celproxy drawing (FORMAT: coco, openpose, charactergan, animated-drawings)."""
+    from .io.drawing_json import write_drawing
+    from .io.importers import IMPORTERS
+
+    opts: dict[str, Any] = {"fps": fps, "image_size": tuple(image_size) if image_size else None}
+    if fmt == "openpose":
+        opts["layout"] = layout
+        if min_confidence is not None:
+            opts["min_confidence"] = min_confidence
+        if images_dir is not None:
+            opts["images_dir"] = images_dir
+    elif min_confidence is not None or images_dir is not None or layout != "auto":
+        raise InputError("--layout, --min-confidence and --images-dir apply to openpose only", field=fmt)
+    res = IMPORTERS[fmt](src, **opts)
+    write_drawing(res.sequence, output)
+    seq = res.sequence
+    out.print(f"wrote {output}: {seq.n_frames} frames, {len(seq.markers)} markers ({', '.join(seq.markers)}), "
+              f"image {seq.image_size[0]}x{seq.image_size[1]}, {seq.fps:g} fps")
+    for note in res.notes:
+        out.print(f"  note: {note}")
+    if res.unmapped:
+        out.print(f"  not mapped to a canonical marker: {', '.join(res.unmapped)}")
+
+
+# ----------------------------------------------------------------------------------------- synth
+
+def _synth_options(view, fps, twos, start, duration, size, focal, tracking, noise, squash, seed):
+    from .synth import SynthOptions
+
+    return SynthOptions(azimuth=view[0], elevation=view[1], fps=fps, on_twos=twos, start=start,
+                        duration=duration, image_size=tuple(size), focal=focal, tracking=tracking,
+                        noise_px=noise, squash=squash, seed=seed)
+
+
+def _run_synth(clip_path: Path, opts, output: Path, markers_map: Path | None = None) -> list[Path]:
+    from .io.mocap import read_clip
+    from .io.synth_files import write_scene
+    from .synth import make_scene
+
+    clip = read_clip(clip_path, markers_map=markers_map)
+    scene, images = make_scene(clip.markers(), clip.profile.markers, clip.motion.fps, opts)
+    return write_scene(scene, images, output, clip.name, progress=_progress("writing frames"))
+
+
+@main.command()
+@click.argument("clip", type=click.Path(path_type=Path))
+@click.option("--view", nargs=2, type=float, default=(90.0, 0.0), show_default=True, metavar="AZ EL",
+              help="Degrees, relative to the character: azimuth 0 front, 90 its left side; elevation looks down.")
+@click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Output folder (replaced if celproxy wrote it).")
+@click.option("--fps", type=float, default=24.0, show_default=True, help="Drawing frame rate.")
+@click.option("--twos", is_flag=True, help="Animate on twos: hold each drawing two frames.")
+@click.option("--start", type=float, default=0.0, show_default=True, help="Seconds into the clip.")
+@click.option("--duration", type=float, help="Seconds to draw (default: to the end).")
+@click.option("--size", nargs=2, type=int, default=(640, 480), show_default=True, metavar="W H", help="Image size, pixels.")
+@click.option("--focal", type=float, help="Focal length, pixels (default 1.4 × width).")
+@click.option("--tracking", is_flag=True, help="The camera follows the character.")
+@click.option("--noise", type=float, default=0.0, show_default=True, help="Marker noise, pixels (std).")
+@click.option("--squash", type=float, default=0.0, show_default=True, help="Squash and stretch of limbs, fraction (0.2 = ±20%).")
+@click.option("--seed", type=int, default=0, show_default=True, help="Random seed.")
+@click.option("--markers-map", type=click.Path(path_type=Path), help="JSON/YAML {marker: joint} overrides for the rig.")
+def synth(clip: Path, view, output: Path, fps, twos, start, duration, size, focal, tracking, noise, squash, seed, markers_map) -> None:
+    """Make a synthetic drawn sequence (line art, markers, camera, ground truth) from a BVH clip."""
+    opts = _synth_options(view, fps, twos, start, duration, size, focal, tracking, noise, squash, seed)
+    written = _run_synth(clip, opts, output, markers_map)
+    out.print(f"wrote {output}/: " + ", ".join(p.name for p in written))
+
+
+# ------------------------------------------------------------------------------------------ demo
+
+@main.command()
+@click.option("-o", "--output", type=click.Path(path_type=Path), default=Path("celproxy-demo"), show_default=True,
+              help="Output folder (replaced if celproxy wrote it).")
+def demo(output: Path) -> None:
+    """Run everything celproxy can do on the bundled sample (a synthetic drawn CMU walk and a CMU walk prior)."""
+    from .demo import run_demo
+
+    run_demo(output, out, _progress)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,101 @@
+"""A drawn sequence: per-frame 2D virtual markers on the drawings (paper §3.1)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .markers import LIMBS, check_marker_names
+
+__all__ = ["DrawnSequence", "LIMB_NAMES"]
+
+LIMB_NAMES: tuple[str, ...] = tuple(l.name for l in LIMBS)
+
+
+@dataclass(frozen=True, eq=False)
+class DrawnSequence:
+    """The 2D input: markers drawn on each frame.
+
+    Attributes
+    ----------
+    markers : tuple of str, (M,)
+        Canonical marker names, in column order.
+    points : (F, M, 2) float, pixels
+        Marker positions, origin at the image's top-left, x right, y down. NaN where the marker is
+        not visible in that frame.
+    image_size : (int, int)
+        (width, height) in pixels.
+    fps : float
+        Drawing frame rate (frames per second).
+    images : tuple of (str or None), (F,)
+        Path of each frame's image, or None.
+    boxes : dict of str → (F, 4, 2) float, pixels
+        Per limb, the quadrilateral p1 p2 p3 p4 around the drawn limb (p1, p4 at the limb's first
+        marker; p2, p3 at its second). NaN in frames where none is given.
+    segmentations : tuple of (str or None), (F,)
+        Path of each frame's body-part segmentation (or figure mask) image, or None.
+    """
+
+    markers: tuple[str, ...]
+    points: np.ndarray
+    image_size: tuple[int, int]
+    fps: float
+    images: tuple[str | None, ...] = ()
+    boxes: dict[str, np.ndarray] = field(default_factory=dict)
+    segmentations: tuple[str | None, ...] = ()
+
+    def __post_init__(self) -> None:
+        markers = check_marker_names(self.markers)
+        pts = np.array(self.points, dtype=float)
+        if pts.ndim != 3 or pts.shape[1:] != (len(markers), 2):
+            raise ValueError(f"DrawnSequence: points must be (F, {len(markers)}, 2); got {pts.shape}")
+        F = pts.shape[0]
+        if F == 0:
+            raise ValueError("DrawnSequence: the sequence has no frames")
+        if np.isinf(pts).any():
+            raise ValueError("DrawnSequence: points must be finite (NaN marks a missing marker)")
+        pts[np.isnan(pts).any(axis=-1)] = np.nan
+        w, h = (int(v) for v in self.image_size)
+        if w <= 0 or h <= 0:
+            raise ValueError(f"DrawnSequence: image_size must be positive, got {self.image_size}")
+        if not (np.isfinite(self.fps) and self.fps > 0):
+            raise ValueError(f"DrawnSequence: fps must be positive, got {self.fps}")
+        images = tuple(self.images) if self.images else (None,) * F
+        segs = tuple(self.segmentations) if self.segmentations else (None,) * F
+        if len(images) != F or len(segs) != F:
+            raise ValueError(f"DrawnSequence: images and segmentations need one entry per frame ({F})")
+        boxes = {}
+        for name, b in self.boxes.items():
+            if name not in LIMB_NAMES:
+                raise ValueError(f"DrawnSequence: unknown limb {name!r}; expected one of {', '.join(LIMB_NAMES)}")
+            b = np.array(b, dtype=float)
+            if b.shape != (F, 4, 2):
+                raise ValueError(f"DrawnSequence: boxes[{name!r}] must be ({F}, 4, 2); got {b.shape}")
+            b.setflags(write=False)
+            boxes[name] = b
+        pts.setflags(write=False)
+        object.__setattr__(self, "markers", markers)
+        object.__setattr__(self, "points", pts)
+        object.__setattr__(self, "image_size", (w, h))
+        object.__setattr__(self, "fps", float(self.fps))
+        object.__setattr__(self, "images", images)
+        object.__setattr__(self, "segmentations", segs)
+        object.__setattr__(self, "boxes", boxes)
+
+    @property
+    def n_frames(self) -> int:
+        return self.points.shape[0]
+
+    @property
+    def visible(self) -> np.ndarray:
+        """(F, M) bool: True where the marker is drawn in that frame."""
+        return ~np.isnan(self.points[..., 0])
+
+    def column(self, marker: str) -> int:
+        return self.markers.index(marker)
+
+    def visibility_counts(self) -> dict[str, int]:
+        """Number of frames each marker is visible in."""
+        vis = self.visible.sum(axis=0)
+        return {m: int(v) for m, v in zip(self.markers, vis)}

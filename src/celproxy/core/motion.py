@@ -1,0 +1,134 @@
+"""A motion: a skeleton animated by per-frame root translation and local joint rotations."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .markers import ResolvedProfile
+from .skeleton import Skeleton
+
+__all__ = ["Motion", "forward_kinematics"]
+
+
+def forward_kinematics(
+    skeleton: Skeleton,
+    root_translation: np.ndarray,
+    rotations: np.ndarray,
+    joint_translations: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """World positions and orientations of every joint, vectorised over frames.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    root_translation : (F, 3) float, metres
+        World position of the root joint.
+    rotations : (F, J, 3, 3) float
+        Local rotation of each joint relative to its parent (the root's is relative to the world).
+    joint_translations : (F, J, 3) float, metres, optional
+        Per-frame local translations that replace ``skeleton.offsets`` (joints with position channels).
+
+    Returns
+    -------
+    positions : (F, J, 3) float, metres
+    orientations : (F, J, 3, 3) float
+    """
+    F, J = rotations.shape[:2]
+    pos = np.zeros((F, J, 3))
+    ori = np.zeros((F, J, 3, 3))
+    pos[:, 0] = root_translation
+    ori[:, 0] = rotations[:, 0]
+    offsets = skeleton.offsets
+    for j in range(1, J):
+        p = skeleton.parents[j]
+        off = offsets[j] if joint_translations is None else joint_translations[:, j]
+        pos[:, j] = pos[:, p] + np.einsum("fab,fb->fa", ori[:, p], np.broadcast_to(off, (F, 3)))
+        ori[:, j] = ori[:, p] @ rotations[:, j]
+    return pos, ori
+
+
+@dataclass(frozen=True, eq=False)
+class Motion:
+    """A motion-capture clip in world coordinates (right-handed, Y up, metres).
+
+    Attributes
+    ----------
+    fps : float
+        Frames per second (1 / the BVH frame time).
+    skeleton : Skeleton
+    root_translation : (F, 3) float, metres
+    rotations : (F, J, 3, 3) float
+        Local joint rotations (end sites: identity).
+    joint_translations : (F, J, 3) float or None
+        Per-frame local translations replacing the rest offsets, for rigs that animate them.
+    """
+
+    fps: float
+    skeleton: Skeleton
+    root_translation: np.ndarray
+    rotations: np.ndarray
+    joint_translations: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        F = np.asarray(self.root_translation).shape[0]
+        J = self.skeleton.n_joints
+        rt = np.asarray(self.root_translation, dtype=float)
+        rot = np.asarray(self.rotations, dtype=float)
+        if rt.shape != (F, 3) or rot.shape != (F, J, 3, 3):
+            raise ValueError(
+                f"Motion: expected root_translation (F, 3) and rotations (F, {J}, 3, 3); "
+                f"got {rt.shape} and {rot.shape}"
+            )
+        if not np.isfinite(self.fps) or self.fps <= 0:
+            raise ValueError(f"Motion: fps must be positive, got {self.fps}")
+        jt = self.joint_translations
+        if jt is not None:
+            jt = np.asarray(jt, dtype=float)
+            if jt.shape != (F, J, 3):
+                raise ValueError(f"Motion: joint_translations must be (F, {J}, 3), got {jt.shape}")
+            jt.setflags(write=False)
+        for a in (rt, rot):
+            a.setflags(write=False)
+        object.__setattr__(self, "root_translation", rt)
+        object.__setattr__(self, "rotations", rot)
+        object.__setattr__(self, "joint_translations", jt)
+        object.__setattr__(self, "_fk", None)
+
+    @property
+    def n_frames(self) -> int:
+        return self.root_translation.shape[0]
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the first frame to the end of the last (frames / fps)."""
+        return self.n_frames / self.fps
+
+    def _forward(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._fk is None:
+            pos, ori = forward_kinematics(
+                self.skeleton, self.root_translation, self.rotations, self.joint_translations
+            )
+            pos.setflags(write=False)
+            ori.setflags(write=False)
+            object.__setattr__(self, "_fk", (pos, ori))
+        return self._fk
+
+    def joint_positions(self) -> np.ndarray:
+        """(F, J, 3) float, metres: world position of every joint (cached)."""
+        return self._forward()[0]
+
+    def joint_orientations(self) -> np.ndarray:
+        """(F, J, 3, 3) float: world orientation of every joint (cached)."""
+        return self._forward()[1]
+
+    def markers(self, profile: ResolvedProfile) -> np.ndarray:
+        """(F, M, 3) float, metres: canonical marker positions, in ``profile.markers`` order."""
+        return self.joint_positions()[:, list(profile.joints)]
+
+    def slice(self, start: int, stop: int | None = None, step: int = 1) -> "Motion":
+        """Frames ``start:stop:step`` as a new motion (fps divided by ``step``)."""
+        sl = slice(start, stop, step)
+        jt = None if self.joint_translations is None else self.joint_translations[sl]
+        return Motion(self.fps / step, self.skeleton, self.root_translation[sl], self.rotations[sl], jt)

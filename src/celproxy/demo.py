@@ -1,0 +1,65 @@
+"""``celproxy demo``: every step celproxy has, run on the bundled sample, with what it wrote."""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .synth import SynthOptions
+
+__all__ = ["SAMPLE_SYNTH", "sample_dir", "run_demo"]
+
+#: How the bundled sample drawing was generated (scripts/make_sample.py uses the same).
+SAMPLE_SYNTH = SynthOptions(azimuth=90.0, elevation=5.0, fps=24.0, duration=2.0, image_size=(512, 384), seed=0)
+
+
+def sample_dir() -> Path:
+    """The folder of the bundled sample (inside the installed package)."""
+    return Path(str(resources.files("celproxy") / "data" / "sample"))
+
+
+def run_demo(output: Path, console, progress: Callable) -> dict:
+    """Run the demo into ``output`` and print a summary; returns the summary."""
+    from .io.atomic import atomic_write_json
+    from .io.describe import describe_file
+    from .io.drawing_json import read_drawing
+    from .io.mocap import read_clip
+    from .io.outdir import output_folder
+    from .io.synth_files import write_scene
+    from .synth import make_scene
+
+    sample = sample_dir()
+    summary: dict = {"sample": str(sample), "steps": []}
+    console.print(f"[bold]celproxy demo[/] on the bundled sample in {sample}")
+
+    with output_folder(output) as tmp:
+        # 1. the motion prior
+        prior = describe_file(sample / "prior_walk_06_01.bvh")
+        console.print(f"1. motion prior {Path(prior['file']).name}: {prior['frames']} frames at {prior['fps']:g} fps, "
+                      f"{prior['joints']} joints, units {prior['units']}, profile {prior['profile']}")
+        summary["steps"].append({"step": "prior", **{k: prior[k] for k in ("frames", "fps", "profile", "units")}})
+
+        # 2. the drawing
+        drawing = read_drawing(sample / "drawing.json")
+        d = describe_file(sample / "drawing.json")
+        console.print(f"2. drawing: {d['frames']} frames at {d['fps']:g} fps, {len(d['markers'])} markers, "
+                      f"image {d['image_size'][0]}x{d['image_size'][1]}, {d['images']} images")
+        summary["steps"].append({"step": "drawing", "frames": d["frames"], "markers": len(d["markers"])})
+
+        # 3. the scene generator, re-run from the ground-truth clip: it must reproduce the sample
+        clip = read_clip(sample / "truth_walk_12_01.bvh")
+        scene, images = make_scene(clip.markers(), clip.profile.markers, clip.motion.fps, SAMPLE_SYNTH)
+        synth_dir = tmp / "synth"
+        write_scene(scene, images, synth_dir, clip.name, progress=progress("drawing frames"))
+        diff = float(np.nanmax(np.abs(scene.drawing.points - drawing.points)))
+        console.print(f"3. scene generator: re-drew the walk from {clip.name} into synth/ "
+                      f"({scene.drawing.n_frames} frames); largest marker difference from the sample: {diff:.3f} px")
+        summary["steps"].append({"step": "synth", "frames": scene.drawing.n_frames, "max_marker_difference_px": diff})
+
+        atomic_write_json(tmp / "summary.json", summary)
+    console.print(f"wrote {output}/: summary.json, synth/ (drawing.json, camera.json, truth.json, frames/)")
+    return summary

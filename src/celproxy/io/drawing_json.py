@@ -1,0 +1,151 @@
+"""The ``celproxy.drawing`` file format (v1): see ``docs/formats.md``."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import TOL
+from ..core.drawing import LIMB_NAMES, DrawnSequence
+from ..core.markers import MARKER_PARENT, MARKERS
+from ..errors import InputError
+from .atomic import atomic_write_json
+from .jsonfile import as_number, as_point, check_header, load_json
+
+__all__ = ["FORMAT", "read_drawing", "drawing_from_dict", "drawing_to_dict", "write_drawing"]
+
+FORMAT = "celproxy.drawing"
+VERSIONS = (1,)
+_TOP = {"format", "version", "image_size", "fps", "markers", "frames"}
+_FRAME = {"image", "points", "boxes", "segmentation"}
+
+
+def read_drawing(path: str | os.PathLike) -> DrawnSequence:
+    """Read and validate a drawing file. Image paths are resolved against the file's folder."""
+    doc = load_json(path)
+    return drawing_from_dict(doc, source=str(path), base=Path(path).parent)
+
+
+def drawing_from_dict(doc: Any, *, source: str = "<drawing>", base: Path | None = None) -> DrawnSequence:
+    check_header(doc, FORMAT, VERSIONS, source)
+    unknown = set(doc) - _TOP
+    if unknown:
+        raise InputError(f"unknown field(s) {', '.join(sorted(unknown))}; expected {', '.join(sorted(_TOP))}", source=source, field=sorted(unknown)[0])
+    size = doc.get("image_size")
+    if not isinstance(size, list) or len(size) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size):
+        raise InputError(f"expected [width, height] in whole pixels > 0, found {size!r}", source=source, field="image_size")
+    w, h = size
+    fps = as_number(doc.get("fps"), source=source, field="fps", positive=True)
+    names = doc.get("markers")
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+        raise InputError("expected a non-empty list of marker names", source=source, field="markers")
+    for n in names:
+        if n not in MARKER_PARENT:
+            raise InputError(f"unknown marker name {n!r}; expected one of: {', '.join(MARKERS)}", source=source, field="markers")
+    if len(set(names)) != len(names):
+        raise InputError("a marker is listed twice", source=source, field="markers")
+    frames = doc.get("frames")
+    if not isinstance(frames, list):
+        raise InputError("expected a list of frames", source=source, field="frames")
+    if not frames:
+        raise InputError("the sequence is empty: 'frames' has no entries", source=source, field="frames")
+    col = {n: i for i, n in enumerate(names)}
+    F, M = len(frames), len(names)
+    pts = np.full((F, M, 2), np.nan)
+    images: list[str | None] = []
+    segs: list[str | None] = []
+    boxes: dict[str, np.ndarray] = {}
+    margin = TOL.image_margin * max(w, h)
+    for i, fr in enumerate(frames):
+        if not isinstance(fr, dict):
+            raise InputError("expected an object with 'points'", source=source, frame=i, field="frames")
+        extra = set(fr) - _FRAME
+        if extra:
+            raise InputError(f"unknown field(s) {', '.join(sorted(extra))}; expected {', '.join(sorted(_FRAME))}", source=source, frame=i, field=sorted(extra)[0])
+        for key, out in (("image", images), ("segmentation", segs)):
+            val = fr.get(key)
+            if val is None:
+                out.append(None)
+            elif isinstance(val, str) and val:
+                out.append(str((base / val) if base is not None and not os.path.isabs(val) else Path(val)))
+            else:
+                raise InputError(f"expected a relative path string, found {val!r}", source=source, frame=i, field=key)
+        points = fr.get("points", {})
+        if not isinstance(points, dict):
+            raise InputError("expected an object {marker: [x, y] or null}", source=source, frame=i, field="points")
+        for name, p in points.items():
+            if name not in col:
+                hint = "not in the file's 'markers' list" if name in MARKER_PARENT else f"unknown marker; expected one of: {', '.join(names)}"
+                raise InputError(f"marker {name!r}: {hint}", source=source, frame=i, field=f"points.{name}")
+            if p is None:
+                continue
+            x, y = as_point(p, source=source, frame=i, field=f"points.{name}")
+            if not (-margin <= x <= w + margin and -margin <= y <= h + margin):
+                raise InputError(
+                    f"point ({x:g}, {y:g}) lies far outside the {w}x{h} image (pixels, origin top-left)",
+                    source=source, frame=i, field=f"points.{name}",
+                )
+            pts[i, col[name]] = (x, y)
+        fb = fr.get("boxes", {}) or {}
+        if not isinstance(fb, dict):
+            raise InputError("expected an object {limb: [[x, y] × 4]}", source=source, frame=i, field="boxes")
+        for limb, quad in fb.items():
+            if limb not in LIMB_NAMES:
+                raise InputError(f"unknown limb {limb!r}; expected one of: {', '.join(LIMB_NAMES)}", source=source, frame=i, field=f"boxes.{limb}")
+            if quad is None:
+                continue
+            if not isinstance(quad, list) or len(quad) != 4:
+                raise InputError("expected four corners [[x, y], [x, y], [x, y], [x, y]] (p1 p2 p3 p4)", source=source, frame=i, field=f"boxes.{limb}")
+            arr = boxes.setdefault(limb, np.full((F, 4, 2), np.nan))
+            for q, c in enumerate(quad):
+                arr[i, q] = as_point(c, source=source, frame=i, field=f"boxes.{limb}[{q}]")
+    return DrawnSequence(tuple(names), pts, (w, h), fps, tuple(images), boxes, tuple(segs))
+
+
+def _rel(path: str | None, base: Path) -> str | None:
+    if path is None:
+        return None
+    try:
+        return Path(os.path.relpath(path, base)).as_posix()
+    except ValueError:  # another drive (Windows)
+        return Path(path).as_posix()
+
+
+def drawing_to_dict(seq: DrawnSequence, base: Path | None = None) -> dict:
+    """The JSON document of a drawn sequence; paths relative to ``base`` (the file's folder)."""
+    base = Path(".") if base is None else base
+    frames = []
+    for i in range(seq.n_frames):
+        fr: dict[str, Any] = {}
+        img = _rel(seq.images[i], base)
+        if img is not None:
+            fr["image"] = img
+        seg = _rel(seq.segmentations[i], base)
+        if seg is not None:
+            fr["segmentation"] = seg
+        fr["points"] = {
+            m: (None if np.isnan(seq.points[i, k, 0]) else [round(float(v), 3) for v in seq.points[i, k]])
+            for k, m in enumerate(seq.markers)
+        }
+        b = {limb: [[round(float(v), 3) for v in c] for c in arr[i]]
+             for limb, arr in seq.boxes.items() if not np.isnan(arr[i]).any()}
+        if b:
+            fr["boxes"] = b
+        frames.append(fr)
+    return {
+        "format": FORMAT,
+        "version": 1,
+        "image_size": list(seq.image_size),
+        "fps": seq.fps,
+        "markers": list(seq.markers),
+        "frames": frames,
+    }
+
+
+def write_drawing(seq: DrawnSequence, path: str | os.PathLike) -> None:
+    """Write a drawing file atomically; image paths are made relative to its folder."""
+    path = Path(path)
+    atomic_write_json(path, drawing_to_dict(seq, path.parent.absolute()))
