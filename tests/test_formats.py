@@ -1,0 +1,151 @@
+"""celproxy.drawing and celproxy.camera files: round trips, and every kind of bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from celproxy.core.camera import Camera, intrinsics, look_at
+from celproxy.core.drawing import DrawnSequence
+from celproxy.errors import InputError
+from celproxy.io.camera_json import read_camera, write_camera
+from celproxy.io.drawing_json import read_drawing, write_drawing
+
+
+def good_drawing() -> dict:
+    return {
+        "format": "celproxy.drawing", "version": 1, "image_size": [200, 100], "fps": 24,
+        "markers": ["pelvis", "l_wrist", "r_knee"],
+        "frames": [
+            {"image": "frames/0001.png", "points": {"pelvis": [100, 50], "l_wrist": [120.5, 40], "r_knee": None}},
+            {"points": {"pelvis": [101, 50], "r_knee": [90, 80]},
+             "boxes": {"l_forearm": [[1, 2], [3, 4], [5, 6], [7, 8]]}},
+        ],
+    }
+
+
+def write(tmp_path, doc, name="d.json"):
+    p = tmp_path / name
+    p.write_text(doc if isinstance(doc, str) else json.dumps(doc))
+    return p
+
+
+def test_drawing_round_trip(tmp_path):
+    seq = read_drawing(write(tmp_path, good_drawing()))
+    assert seq.n_frames == 2 and seq.markers == ("pelvis", "l_wrist", "r_knee")
+    assert seq.visible.tolist() == [[True, True, False], [True, False, True]]
+    assert seq.images[0] == str(tmp_path / "frames/0001.png") and seq.images[1] is None
+    assert np.isnan(seq.boxes["l_forearm"][0]).all()
+    np.testing.assert_allclose(seq.boxes["l_forearm"][1], [[1, 2], [3, 4], [5, 6], [7, 8]])
+    out = tmp_path / "sub" / "again.json"
+    write_drawing(seq, out)
+    back = read_drawing(out)
+    np.testing.assert_allclose(back.points, seq.points)
+    assert back.images[0] == str((tmp_path / "sub" / "../frames/0001.png"))
+    assert json.loads(out.read_text())["frames"][0]["image"] == "../frames/0001.png"
+
+
+@pytest.mark.parametrize(
+    "mutate, match, frame, field",
+    [
+        (lambda d: d.update(format="celproxy.camera"), 'expected "format": "celproxy.drawing"', None, "format"),
+        (lambda d: d.update(version=2), "unsupported version 2", None, "version"),
+        (lambda d: d.update(markers=["pelvis", "elbow"]), "unknown marker name 'elbow'", None, "markers"),
+        (lambda d: d["frames"][1]["points"].update(l_elbow=[1, 2]), "marker 'l_elbow': not in the file's 'markers' list", 1, "points.l_elbow"),
+        (lambda d: d["frames"][1]["points"].update(nose=[1, 2]), "marker 'nose': unknown marker", 1, "points.nose"),
+        (lambda d: d["frames"][0]["points"].update(pelvis=[float("nan"), 3]), "expected a finite number, found nan", 0, "points.pelvis"),
+        (lambda d: d["frames"][0]["points"].update(pelvis=[float("inf"), 3]), "expected a finite number, found inf", 0, "points.pelvis"),
+        (lambda d: d["frames"][1]["points"].update(pelvis=[5000, 3]), r"point \(5000, 3\) lies far outside the 200x100 image", 1, "points.pelvis"),
+        (lambda d: d["frames"][1]["points"].update(pelvis=[5, "3"]), "expected a number", 1, "points.pelvis"),
+        (lambda d: d["frames"][1]["points"].update(pelvis=[5]), r"expected \[x, y\]", 1, "points.pelvis"),
+        (lambda d: d.update(frames=[]), "the sequence is empty", None, "frames"),
+        (lambda d: d.update(image_size=[200]), r"expected \[width, height\]", None, "image_size"),
+        (lambda d: d.update(fps=0), "expected a positive number", None, "fps"),
+        (lambda d: d["frames"][1]["boxes"].update(l_forearm=[[1, 2]]), "expected four corners", 1, "boxes.l_forearm"),
+        (lambda d: d["frames"][0].update(pionts={}), "unknown field", 0, "pionts"),
+    ],
+)
+def test_bad_drawing(tmp_path, mutate, match, frame, field):
+    doc = good_drawing()
+    mutate(doc)
+    p = write(tmp_path, json.dumps(doc))  # Python's json writes NaN/Infinity tokens, as some tools do
+    with pytest.raises(InputError, match=match) as exc:
+        read_drawing(p)
+    assert exc.value.source == str(p)
+    assert exc.value.frame == frame
+    assert exc.value.field == field
+    msg = str(exc.value)
+    assert msg.startswith(str(p)) and "\n" not in msg
+    if frame is not None:
+        assert f"frame {frame}" in msg
+
+
+def test_malformed_json_names_the_line(tmp_path):
+    p = write(tmp_path, '{\n  "format": "celproxy.drawing",\n  "version": 1,,\n}')
+    with pytest.raises(InputError, match="malformed JSON") as exc:
+        read_drawing(p)
+    assert exc.value.line == 3
+    assert f"{p}:3:" in str(exc.value)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(InputError, match="file does not exist"):
+        read_drawing(tmp_path / "nope.json")
+
+
+def make_camera(F=1):
+    R, t = look_at(np.array([3.0, 1.5, 4.0]), np.array([0, 1.0, 0]))
+    return Camera(np.broadcast_to(intrinsics(800, (640, 480)), (F, 3, 3)), np.broadcast_to(R, (F, 3, 3)),
+                  np.broadcast_to(t, (F, 3)), (640, 480))
+
+
+def test_camera_round_trip(tmp_path):
+    cam = make_camera(3)
+    p = tmp_path / "camera.json"
+    write_camera(cam, p)
+    back = read_camera(p, n_frames=3)
+    for a, b in ((cam.K, back.K), (cam.R, back.R), (cam.t, back.t)):
+        np.testing.assert_allclose(a, b, atol=1e-6)
+    with pytest.raises(InputError, match=r"has 3 cameras; expected 1 \(static\) or one per drawn frame \(5\)"):
+        read_camera(p, n_frames=5)
+
+
+@pytest.mark.parametrize(
+    "mutate, match, field",
+    [
+        (lambda d: d["frames"][0].update(R=[[1, 0, 0], [0, 2, 0], [0, 0, 1]]), "R is not a rotation", "R"),
+        (lambda d: d["frames"][0].update(R=[[1, 0, 0], [0, 1, 0], [0, 0, -1]]), "R is not a rotation", "R"),
+        (lambda d: d["frames"][0].update(K=[[800, 0, 320], [0, 800, 240], [0, 1, 1]]), "expected K =", "K"),
+        (lambda d: d["frames"][0].update(t=[0, 1]), "expected a list of 3 numbers", "t"),
+        (lambda d: d["frames"][0].update(t=[0, 1, float("nan")]), "expected a finite number", "t"),
+        (lambda d: d.update(version="1"), "unsupported version", "version"),
+    ],
+)
+def test_bad_camera(tmp_path, mutate, match, field):
+    p = tmp_path / "c.json"
+    write_camera(make_camera(), p)
+    doc = json.loads(p.read_text())
+    mutate(doc)
+    p.write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=match) as exc:
+        read_camera(p)
+    assert exc.value.field == field
+
+
+def test_atomic_write_keeps_old_file_on_failure(tmp_path, monkeypatch):
+    p = tmp_path / "d.json"
+    seq = DrawnSequence(("head",), np.array([[[1.0, 2.0]]]), (10, 10), 12)
+    write_drawing(seq, p)
+    before = p.read_text()
+    import celproxy.io.atomic as atomic
+
+    def boom(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(atomic.os, "fsync", boom)  # fails after the temporary file is half-written
+    with pytest.raises(OSError):
+        write_drawing(seq, p)
+    assert p.read_text() == before
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["d.json"]  # no temporary left behind
