@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 
 from ...errors import InputError
-from . import ImportResult, absolute, check_fps, make_result, resolve_image_size
+from ._common import ImportResult, absolute, check_fps, make_result, resolve_image_size
 from ._names import assign_markers, table_lookup
 
 __all__ = ["import_animated_drawings", "JOINTS"]
@@ -42,7 +42,7 @@ def _yaml_path(src: str | os.PathLike) -> Path:
     if path.is_dir():
         path = path / "char_cfg.yaml"
     if not path.is_file():
-        raise InputError("no such file; expected an AnimatedDrawings char_cfg.yaml or its folder", source=str(path))
+        raise InputError("does not exist; expected an AnimatedDrawings char_cfg.yaml or its folder", source=str(path))
     return path
 
 

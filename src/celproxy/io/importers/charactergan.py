@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import InputError
-from . import ImportResult, absolute, check_fps, make_result, resolve_image_size
+from ._common import ImportResult, absolute, check_fps, make_result, resolve_image_size
 from ._names import assign_markers, natural_key, table_lookup
 
 __all__ = ["import_charactergan", "JOINTS"]
@@ -41,7 +41,7 @@ def _csv_path(src: str | os.PathLike) -> Path:
     if path.is_dir():
         path = path / "keypoints.csv"
     if not path.is_file():
-        raise InputError("no such file; expected a CharacterGAN keypoints.csv or its folder", source=str(path))
+        raise InputError("does not exist; expected a CharacterGAN keypoints.csv or its folder", source=str(path))
     return path
 
 

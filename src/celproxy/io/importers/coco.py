@@ -19,7 +19,7 @@ import numpy as np
 
 from ...errors import InputError
 from ..jsonfile import as_number, load_json
-from . import ImportResult, absolute, check_fps, frame_list, make_result, resolve_image_size
+from ._common import ImportResult, absolute, check_fps, frame_list, make_result, resolve_image_size
 from ._names import alias_marker, assign_markers, natural_key
 from .openpose import track_person
 
@@ -59,6 +59,8 @@ def _auto_category(doc: dict, cats: list[dict], source: str) -> dict:
 def _images(doc: dict, source: str) -> tuple[list[dict], dict]:
     """Images in frame order, and image id → frame index."""
     images = doc["images"]
+    if not images:
+        raise InputError("the file lists no images", source=source, field="images")
     for i, im in enumerate(images):
         if not isinstance(im, dict) or not isinstance(im.get("file_name"), str) or "id" not in im:
             raise InputError("expected {id, file_name, width, height}", source=source, field=f"images[{i}]")
@@ -68,8 +70,6 @@ def _images(doc: dict, source: str) -> tuple[list[dict], dict]:
         if im["id"] in frame_of:
             raise InputError(f"image id {im['id']!r} is used twice", source=source, frame=f, field="images.id")
         frame_of[im["id"]] = f
-    if not images:
-        raise InputError("the file lists no images", source=source, field="images")
     return images, frame_of
 
 

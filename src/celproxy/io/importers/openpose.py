@@ -1,4 +1,5 @@
-"""OpenPose body keypoints (``*_keypoints.json``, format version 1.3; 1.0–1.2 read the same way).
+"""OpenPose body keypoints (``*_keypoints.json``, format version 1.3; older files that name the
+field ``pose_keypoints`` are read too).
 
 Read: one JSON file per frame, ``{"version": 1.3, "people": [{"pose_keypoints_2d": [x, y, c] × K}]}``
 with x, y in pixels (origin top-left) and c the detection confidence; ``(0, 0, 0)`` marks a keypoint
@@ -23,7 +24,7 @@ import numpy as np
 from ...config import TOL
 from ...errors import InputError
 from ..jsonfile import load_json
-from . import ImportResult, absolute, check_fps, frame_list, make_result, resolve_image_size
+from ._common import ImportResult, absolute, check_fps, frame_list, make_result, resolve_image_size
 from ._names import assign_markers, natural_key, table_lookup
 
 __all__ = [
@@ -95,14 +96,14 @@ def pose_distance(pose: np.ndarray, detections: np.ndarray) -> np.ndarray:
         the centroids of the visible keypoints; inf where either has no visible keypoint.
     """
     pv = ~np.isnan(pose[:, 0])
+    if not pv.any():
+        return np.full(len(detections), np.inf)
     dv = ~np.isnan(detections[..., 0])
     common = dv & pv
     n_common = common.sum(axis=1)
     gap = np.linalg.norm(np.where(common[..., None], detections[..., :2] - pose[:, :2], 0.0), axis=-1)
     mean = gap.sum(axis=1) / np.maximum(n_common, 1)
     n_det = dv.sum(axis=1)
-    if not pv.any():
-        return np.full(len(detections), np.inf)
     centre = pose[pv, :2].mean(axis=0)
     det_centre = np.where(dv[..., None], detections[..., :2], 0.0).sum(axis=1) / np.maximum(n_det, 1)[:, None]
     apart = np.linalg.norm(det_centre - centre, axis=-1)
@@ -247,7 +248,7 @@ def _frame_files(src: Path) -> list[Path]:
             raise InputError("no *_keypoints.json files in this folder", source=str(src))
         return files
     if not src.is_file():
-        raise InputError("no such file or folder; expected OpenPose *_keypoints.json files", source=str(src))
+        raise InputError("does not exist; expected OpenPose *_keypoints.json files", source=str(src))
     return [src]
 
 
@@ -382,7 +383,7 @@ def import_openpose(
     if images_dir is not None:
         folder = Path(images_dir)
         if not folder.is_dir():
-            raise InputError("no such folder", source=str(folder), field="images_dir")
+            raise InputError("folder does not exist", source=str(folder), field="images_dir")
         images = [_image_of(path, folder, f) for f, path in enumerate(files)]
     size = resolve_image_size([(f, p, None) for f, p in enumerate(images)], override=image_size, source=source)
     return make_result(source=source, names=names, columns=columns, values=track.poses[..., :2], image_size=size,

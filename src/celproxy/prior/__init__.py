@@ -1,0 +1,1 @@
+"""Steps that use the motion prior: time warping, the pose descriptor, the view, registration."""
