@@ -83,9 +83,13 @@ def test_demo_runs(tmp_path):
     r = run("demo", "-o", out)
     assert r.exit_code == 0, r.output
     summary = json.loads((out / "summary.json").read_text())
-    assert [s["step"] for s in summary["steps"]] == ["prior", "drawing", "synth"]
+    assert [s["step"] for s in summary["steps"]] == ["prior", "drawing", "synth", "align"]
+    assert summary["steps"][3]["view_error_deg"] < 15
     assert summary["steps"][2]["max_marker_difference_px"] <= 0.0005 + 1e-9  # drawing.json keeps 3 decimals
     assert (out / "synth" / "drawing.json").exists()
+    from celproxy.io.camera_json import read_camera
+
+    assert read_camera(out / "align" / "camera.json", n_frames=48).n_frames == 48
 
 
 # --- bad input through the CLI: one line naming file/line/frame/field, exit 2, nothing written ----

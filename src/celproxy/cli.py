@@ -176,6 +176,58 @@ def synth(clip: Path, view, output: Path, fps, twos, start, duration, size, foca
     out.print(f"wrote {output}/: " + ", ".join(p.name for p in written))
 
 
+# ----------------------------------------------------------------------------------------- align
+
+@main.command()
+@click.argument("drawing", type=click.Path(path_type=Path))
+@click.option("--prior", "prior_path", type=click.Path(path_type=Path), required=True, help="The motion-capture prior (BVH).")
+@click.option("--view", nargs=2, type=float, metavar="AZ EL", help="The artist's view relative to the character (degrees); searched when not given.")
+@click.option("--camera", "camera_path", type=click.Path(path_type=Path), help="A known camera (celproxy.camera): register the prior under it instead of estimating one.")
+@click.option("--focal", type=float, help="Focal length for camera estimation, pixels (default 1.4 × width).")
+@click.option("--band", type=int, help="Sakoe-Chiba band of the time warp, drawn frames.")
+@click.option("--prior-range", metavar="START:END", help="Use only these frames of the clip (file frames, END exclusive).")
+@click.option("--markers-map", type=click.Path(path_type=Path), help="JSON/YAML {marker: joint} overrides for the rig.")
+@click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Output folder (replaced if celproxy wrote it).")
+def align(drawing: Path, prior_path: Path, view, camera_path, focal, band, prior_range, markers_map, output: Path) -> None:
+    """Fit the motion prior to a drawing: time warp (DTW), the view, and the camera.
+
+    Writes OUTPUT/camera.json (estimated per frame, or the given one) and OUTPUT/alignment.json
+    (prior frame per drawn frame, view, registered prior markers, the modified pose x^m).
+    """
+    from .io.alignment_json import write_alignment
+    from .io.camera_json import write_camera
+    from .io.outdir import output_folder
+
+    from .tasks import run_align
+
+    al, clip, rel, first = run_align(drawing, prior_path, view=view, camera_path=camera_path, focal=focal,
+                                     band=band, prior_range=prior_range, markers_map=markers_map)
+    with output_folder(output) as tmp:
+        write_camera(al.camera, tmp / "camera.json")
+        write_alignment(al, tmp / "alignment.json", prior_file=clip.name, first_frame=first, relative_view=rel)
+    _print_alignment(al, rel)
+    out.print(f"wrote {output}/: camera.json, alignment.json")
+
+
+def _print_alignment(al, rel) -> None:
+    s = al.view_search
+    how = "found" if s is not None else "given"
+    mir = ", mirrored" if al.mirrored else ""
+    line = f"view ({how}): azimuth {rel[0]:.1f}°, elevation {rel[1]:.1f}° relative to the character{mir}"
+    if s is not None:
+        line += f"; score {s.best.cost:.4f} over {s.evaluated} views"
+        if s.runner_up is not None:
+            r = s.runner_up
+            line += (f"; close runner-up: azimuth {rel[0] + (r.azimuth - s.best.azimuth):.1f}°, elevation {r.elevation:.1f}°"
+                     f"{', mirrored' if r.mirrored else ''} (score {r.cost:.4f})")
+    out.print(line)
+    out.print(f"time warp: prior frames {al.warp.prior_frames[0]}..{al.warp.prior_frames[-1]}, cost {al.warp.cost:.4f}")
+    kind = "estimated per frame" if al.camera_estimated else "given; prior registered under it"
+    out.print(f"camera {kind}: reprojection RMS {al.rms_px:.2f} px")
+    for n in al.notes:
+        out.print(f"  note: {n}")
+
+
 # ------------------------------------------------------------------------------------------ demo
 
 @main.command()

@@ -8,7 +8,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Tolerances", "TOL"]
+__all__ = ["Tolerances", "TOL", "CameraWeights", "RegistrationWeights", "CAMERA_WEIGHTS", "REGISTRATION_WEIGHTS",
+           "DEFAULT_FOCAL_FACTOR"]
+
+#: Default focal length as a multiple of the image width: a 50 mm lens on a 36 mm-wide frame.
+DEFAULT_FOCAL_FACTOR: float = 1.4
 
 
 @dataclass(frozen=True)
@@ -26,3 +30,42 @@ class Tolerances:
 
 
 TOL = Tolerances()
+
+
+@dataclass(frozen=True)
+class CameraWeights:
+    """Weights of the camera estimation (paper §3.3; METHOD.md step 3), the paper's values by default.
+
+    Each term enters the least squares as weight × residual: reprojection in pixels, the ground term
+    in metres (the camera centre's height below ``mu``; zero above it), roll in degrees, and the frame
+    to frame change of (yaw, pitch, roll) in degrees and of the centre in metres.
+    """
+
+    reprojection: float = 1.0  # ω₁
+    ground: float = 0.0005  # ω₂
+    roll: float = 0.0005  # ω₃
+    smoothness: float = 0.0005  # ω₄
+    mu: float = 1.0  # µ, metres: the height the camera should keep above the ground
+    window: int = 1  # K/2: frames on each side of frame i in its reprojection window
+    #: Weight of the window's other frames relative to frame i (a camera that tracks the character
+    #: moves within the window, so its neighbours' reprojection is only approximately its own).
+    window_weight: float = 0.3
+
+
+@dataclass(frozen=True)
+class RegistrationWeights:
+    """Registering the prior under a known camera (METHOD.md step 3, "When the camera is known").
+
+    The slide δ_i (metres along the prior's own root path) enters as ``slide_smoothness`` × its second
+    difference and ``slide_size`` × its value, both in pixels per metre, beside reprojection in pixels.
+    """
+
+    slide_smoothness: float = 100.0
+    slide_size: float = 2.0
+    yaw_starts: int = 8  # initial yaw angles tried, evenly spaced
+    loss: str = "soft_l1"  # robust loss of the full solve: a few badly matched poses do not drag the rest
+    loss_scale: float = 10.0  # pixels: residuals beyond this count less than quadratically
+
+
+CAMERA_WEIGHTS = CameraWeights()
+REGISTRATION_WEIGHTS = RegistrationWeights()

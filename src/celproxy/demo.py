@@ -60,6 +60,26 @@ def run_demo(output: Path, console, progress: Callable) -> dict:
                       f"({scene.drawing.n_frames} frames); largest marker difference from the sample: {diff:.3f} px")
         summary["steps"].append({"step": "synth", "frames": scene.drawing.n_frames, "max_marker_difference_px": diff})
 
+        # 4. the motion prior fitted to the drawing: time warp, view found, camera estimated
+        from .tasks import run_align
+        from .io.alignment_json import write_alignment
+        from .io.camera_json import write_camera
+        from .io.truth_json import read_truth
+
+        truth = read_truth(sample / "truth.json")
+        al, prior_clip, rel, first = run_align(sample / "drawing.json", sample / "prior_walk_06_01.bvh")
+        align_dir = tmp / "align"
+        align_dir.mkdir()
+        write_camera(al.camera, align_dir / "camera.json")
+        write_alignment(al, align_dir / "alignment.json", prior_file=prior_clip.name, first_frame=first, relative_view=rel)
+        view_err = abs((rel[0] - truth["view"]["azimuth"] + 180) % 360 - 180)
+        console.print(f"4. prior fitted: view found at azimuth {rel[0]:.1f}° (true {truth['view']['azimuth']:.0f}°), "
+                      f"elevation {rel[1]:.1f}° (true {truth['view']['elevation']:.0f}°); camera estimated, prior "
+                      f"reprojection RMS {al.rms_px:.2f} px; written to align/")
+        summary["steps"].append({"step": "align", "view_found": list(rel), "view_error_deg": view_err,
+                                 "mirrored": al.mirrored, "warp_cost": al.warp.cost, "reprojection_rms_px": al.rms_px})
+
         atomic_write_json(tmp / "summary.json", summary)
-    console.print(f"wrote {output}/: summary.json, synth/ (drawing.json, camera.json, truth.json, frames/)")
+    console.print(f"wrote {output}/: summary.json, synth/ (drawing.json, camera.json, truth.json, frames/), "
+                  "align/ (camera.json, alignment.json)")
     return summary

@@ -9,7 +9,7 @@ import numpy as np
 from .markers import ResolvedProfile
 from .skeleton import Skeleton
 
-__all__ = ["Motion", "forward_kinematics"]
+__all__ = ["Motion", "forward_kinematics", "is_reference_frame"]
 
 
 def forward_kinematics(
@@ -132,3 +132,25 @@ class Motion:
         sl = slice(start, stop, step)
         jt = None if self.joint_translations is None else self.joint_translations[sl]
         return Motion(self.fps / step, self.skeleton, self.root_translation[sl], self.rotations[sl], jt)
+
+
+#: Frame 0 is taken for a reference (bind or T-) pose when markers move between frames 0 and 1 by
+#: more than this many times the clip's median frame-to-frame motion, and by at least
+#: :data:`REFERENCE_JUMP_MIN` metres.
+REFERENCE_JUMP_FACTOR: float = 10.0
+REFERENCE_JUMP_MIN: float = 0.1
+
+
+def is_reference_frame(positions: np.ndarray) -> bool:
+    """Whether frame 0 of a clip is a reference pose rather than part of the motion.
+
+    Many exports put a T-pose or bind pose in frame 0, often at the origin (CMU cgspeed 12_01, the
+    CMU-on-CC_Base 07_03): the motion jumps from it to frame 1.
+
+    positions : (F, J, 3) float, metres (joints or markers)
+    """
+    if positions.shape[0] < 3:
+        return False
+    step = np.linalg.norm(np.diff(positions, axis=0), axis=-1).max(axis=1)  # (F-1,) largest joint move
+    first, rest = step[0], np.median(step[1:])
+    return bool(first > REFERENCE_JUMP_MIN and first > REFERENCE_JUMP_FACTOR * max(rest, 1e-6))

@@ -10,7 +10,7 @@ import numpy as np
 import yaml
 
 from ..core.markers import ResolvedProfile, detect_profile
-from ..core.motion import Motion
+from ..core.motion import Motion, is_reference_frame
 from ..errors import InputError
 from .bvh import BvhInfo, read_bvh
 from .jsonfile import load_json
@@ -20,11 +20,16 @@ __all__ = ["MocapClip", "read_clip", "read_markers_map"]
 
 @dataclass(frozen=True, eq=False)
 class MocapClip:
-    """A BVH clip with its rig's marker profile resolved."""
+    """A BVH clip with its rig's marker profile resolved.
+
+    ``first_frame`` is the file frame that ``motion``'s frame 0 is (1 when the file's frame 0 was a
+    reference pose and was dropped).
+    """
 
     motion: Motion
     info: BvhInfo
     profile: ResolvedProfile
+    first_frame: int = 0
 
     @property
     def name(self) -> str:
@@ -59,9 +64,17 @@ def read_clip(
     markers_map: str | os.PathLike | dict[str, str] | None = None,
     units: str = "auto",
     up: str = "auto",
+    drop_reference_frame: bool = True,
 ) -> MocapClip:
-    """Read a BVH clip and map its rig onto the canonical markers (profiles chosen from joint names)."""
+    """Read a BVH clip and map its rig onto the canonical markers (profiles chosen from joint names).
+
+    With ``drop_reference_frame``, a frame 0 that is a T-pose or bind pose (the motion jumps from it
+    to frame 1, see :func:`~celproxy.core.motion.is_reference_frame`) is left out.
+    """
     mapping = read_markers_map(markers_map) if isinstance(markers_map, (str, os.PathLike)) else markers_map
     motion, info = read_bvh(path, units=units, up=up, markers_map=mapping)
     profile = detect_profile(motion.skeleton.names, override=mapping, source=str(path))
-    return MocapClip(motion, info, profile)
+    first = 0
+    if drop_reference_frame and is_reference_frame(motion.markers(profile)):
+        motion, first = motion.slice(1), 1
+    return MocapClip(motion, info, profile, first)

@@ -100,6 +100,7 @@ def time_warp(
     *,
     band: int | None = None,
     columns: np.ndarray | None = None,
+    open_ends: bool = True,
 ) -> TimeWarp:
     """Align a projected prior to the drawing.
 
@@ -113,9 +114,14 @@ def time_warp(
     prior_fps : float
     band : int, optional
         Sakoe-Chiba band: the warp may stray at most this many drawn frames from the diagonal
-        (beyond the lengths' difference). None: unconstrained.
+        (beyond the lengths' difference). A band ties the prior's first and last frames to the
+        drawing's (the diagonal needs both ends), so it turns ``open_ends`` off: restrict the prior
+        to the drawing's stretch of motion first. None: unconstrained.
     columns : (K,) int, optional
         Marker columns for the feature; default :func:`feature_columns` of the drawing.
+    open_ends : bool
+        The drawing may match any stretch of the prior (its start and end are free: subsequence
+        DTW by psi-relaxation). False: the whole prior is matched to the whole drawing.
 
     Returns
     -------
@@ -138,12 +144,17 @@ def time_warp(
     fp = normalised_pose(p).reshape(p.shape[0], -1)
     kw = {}
     if band is not None:
+        open_ends = False
+    if open_ends:
+        kw["psi"] = (0, 0, fp.shape[0], fp.shape[0])
+    if band is not None:
         # dtaidistance's window is in samples of the longer series, around the stretched diagonal
         kw["window"] = int(max(band, 1) * PRIOR_OVERSAMPLING + abs(fp.shape[0] - F))
     dist, paths = dtw_ndim.warping_paths_fast(np.ascontiguousarray(fd, dtype=np.double),
                                               np.ascontiguousarray(fp, dtype=np.double), **kw)
     if not np.isfinite(dist):
         raise EstimationError("time warp: no warping path fits in the band; widen --band")
+    # with a relaxed end, dtaidistance marks the last row past the best end with -1; best_path skips it
     path = np.array(dtw.best_path(paths), dtype=int)
     # one prior time per drawn frame: the mean of the samples it is matched with (monotone)
     sums = np.bincount(path[:, 0], weights=src[path[:, 1]], minlength=F)
