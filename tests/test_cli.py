@@ -41,6 +41,8 @@ def test_info_bvh_table():
     r = run("info", MOCAP / "cmu-cgspeed" / "cmu_131_01_mj_start_walk_stop.bvh")
     assert r.exit_code == 0
     assert "cmu-3dsmax" in r.output and "cmu" in r.output and "l_wrist=LeftWrist" in r.output
+    d = json.loads(run("info", MOCAP / "cmu-cgspeed" / "cmu_12_01_walk.bvh", "--json").output)
+    assert d["frame0_reference_pose"] is True  # its frame 0 is a T-pose (data README)
 
 
 def test_info_drawing_and_camera(sample_dir):

@@ -19,7 +19,7 @@ from .errors import InputError
 from .prior.descriptor import retarget_upper_body
 from .prior.register import Registration, register_prior
 from .prior.timewarp import TimeWarp, time_warp
-from .prior.view import ViewCandidate, ViewEstimate, mirror_permutation, search_view
+from .prior.view import ViewEstimate, mirror_permutation, search_view
 
 __all__ = ["PriorAlignment", "common_markers", "sample_prior", "refine_times", "align_prior"]
 

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..core.markers import MARKERS, detect_profile
+from ..core.motion import is_reference_frame
 from ..errors import InputError
 from .bvh import read_bvh
 from .camera_json import camera_from_dict
@@ -72,6 +73,7 @@ def _describe_bvh(p: Path, markers_map: str | None) -> dict[str, Any]:
     pos = motion.markers(prof)
     head = pos[:, prof.markers.index("head"), 1]
     feet = [prof.markers.index(m) for m in ("l_ankle", "r_ankle", "l_toe", "r_toe") if m in prof.markers]
+    out["frame0_reference_pose"] = is_reference_frame(pos)  # a T-/bind pose, left out when used as a prior
     out["head_height_m"] = round(float(np.median(head)), 3)
     out["lowest_foot_m"] = round(float(pos[:, feet, 1].min()), 3)
     return out

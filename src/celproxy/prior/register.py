@@ -58,8 +58,8 @@ class RootPath:
             d0 = (xz[1] - xz[0]) / (ss[1] - ss[0])
             d1 = (xz[-1] - xz[-2]) / (ss[-1] - ss[-2])
             lo, hi = s < ss[0], s > ss[-1]
-            out[lo] = xz[0] + (s[lo] - ss[0])[:, None] * d0 if out[lo].size else out[lo]
-            out[hi] = xz[-1] + (s[hi] - ss[-1])[:, None] * d1 if out[hi].size else out[hi]
+            out[lo] = xz[0] + (s[lo] - ss[0])[:, None] * d0
+            out[hi] = xz[-1] + (s[hi] - ss[-1])[:, None] * d1
         return out
 
 
