@@ -162,3 +162,13 @@ def test_align_cli(sample_dir, tmp_path):
     r = CliRunner().invoke(main, ["align", str(sample_dir / "drawing.json"), "--prior", str(sample_dir / "prior_walk_06_01.bvh"),
                                   "-o", str(tmp_path / "x"), "--prior-range", "oops"])
     assert r.exit_code == 2 and "field 'prior-range'" in r.output and not (tmp_path / "x").exists()
+
+
+def test_weights_are_overridable(sample_dir, tmp_path):
+    from celproxy.tasks import parse_weights
+
+    cam, reg = parse_weights(["smoothness=0.01", "window=2", "slide_smoothness=50"])
+    assert cam.smoothness == 0.01 and cam.window == 2 and reg.slide_smoothness == 50 and cam.reprojection == 1.0
+    r = CliRunner().invoke(main, ["align", str(sample_dir / "drawing.json"), "--prior", str(sample_dir / "prior_walk_06_01.bvh"),
+                                  "-o", str(tmp_path / "w"), "--weight", "omega=3"])
+    assert r.exit_code == 2 and "expected NAME=VALUE with NAME one of reprojection" in r.output

@@ -186,8 +186,10 @@ def synth(clip: Path, view, output: Path, fps, twos, start, duration, size, foca
 @click.option("--band", type=int, help="Sakoe-Chiba band of the time warp, drawn frames.")
 @click.option("--prior-range", metavar="START:END", help="Use only these frames of the clip (file frames, END exclusive).")
 @click.option("--markers-map", type=click.Path(path_type=Path), help="JSON/YAML {marker: joint} overrides for the rig.")
+@click.option("--weight", "weights", multiple=True, metavar="NAME=VALUE",
+              help="Override a weight of celproxy.config (e.g. smoothness=0.01, window=2, slide_smoothness=50).")
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Output folder (replaced if celproxy wrote it).")
-def align(drawing: Path, prior_path: Path, view, camera_path, focal, band, prior_range, markers_map, output: Path) -> None:
+def align(drawing: Path, prior_path: Path, view, camera_path, focal, band, prior_range, markers_map, weights, output: Path) -> None:
     """Fit the motion prior to a drawing: time warp (DTW), the view, and the camera.
 
     Writes OUTPUT/camera.json (estimated per frame, or the given one) and OUTPUT/alignment.json
@@ -200,7 +202,7 @@ def align(drawing: Path, prior_path: Path, view, camera_path, focal, band, prior
     from .tasks import run_align
 
     al, clip, rel, first = run_align(drawing, prior_path, view=view, camera_path=camera_path, focal=focal,
-                                     band=band, prior_range=prior_range, markers_map=markers_map)
+                                     band=band, prior_range=prior_range, markers_map=markers_map, weights=weights)
     with output_folder(output) as tmp:
         write_camera(al.camera, tmp / "camera.json")
         write_alignment(al, tmp / "alignment.json", prior_file=clip.name, first_frame=first, relative_view=rel)
