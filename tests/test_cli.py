@@ -85,7 +85,9 @@ def test_demo_runs(tmp_path):
     r = run("demo", "-o", out)
     assert r.exit_code == 0, r.output
     summary = json.loads((out / "summary.json").read_text())
-    assert [s["step"] for s in summary["steps"]] == ["prior", "drawing", "synth", "align"]
+    assert [s["step"] for s in summary["steps"]] == ["prior", "drawing", "synth", "align", "solve"]
+    assert summary["steps"][4]["reprojection_max_px"] <= 0.01
+    assert (out / "solve" / "proxy.glb").stat().st_size > 1000 and (out / "solve" / "proxy.usda").exists()
     assert summary["steps"][3]["view_error_deg"] < 15
     assert summary["steps"][2]["max_marker_difference_px"] <= 0.0005 + 1e-9  # drawing.json keeps 3 decimals
     assert (out / "synth" / "drawing.json").exists()

@@ -210,6 +210,37 @@ def align(drawing: Path, prior_path: Path, view, camera_path, focal, band, prior
     out.print(f"wrote {output}/: camera.json, alignment.json")
 
 
+@main.command()
+@click.argument("drawing", type=click.Path(path_type=Path))
+@click.option("--prior", "prior_path", type=click.Path(path_type=Path), required=True, help="The motion-capture prior (BVH).")
+@click.option("--camera", "camera_path", type=click.Path(path_type=Path), help="A known camera (celproxy.camera); else it is estimated.")
+@click.option("--view", nargs=2, type=float, metavar="AZ EL", help="The artist's view relative to the character (degrees); searched when not given.")
+@click.option("--levels", default="points,volumes", show_default=True, help="Comma-separated: points, volumes (skeleton: not yet).")
+@click.option("--points", "points", help="Comma-separated markers whose attachment points to report (default: all).")
+@click.option("--focal", type=float, help="Focal length for camera estimation, pixels (default 1.4 × width).")
+@click.option("--band", type=int, help="Sakoe-Chiba band of the time warp, drawn frames.")
+@click.option("--prior-range", metavar="START:END", help="Use only these frames of the clip (file frames, END exclusive).")
+@click.option("--markers-map", type=click.Path(path_type=Path), help="JSON/YAML {marker: joint} overrides for the rig.")
+@click.option("--weight", "weights", multiple=True, metavar="NAME=VALUE", help="Override a weight of celproxy.config.")
+@click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Output folder (replaced if celproxy wrote it).")
+def solve(drawing: Path, prior_path: Path, camera_path, view, levels: str, points, focal, band, prior_range, markers_map,
+          weights, output: Path) -> None:
+    """The whole chain: time warp, view, camera, attachment points and collision volumes.
+
+    Writes OUTPUT/proxy.json (celproxy.proxy), camera.json, alignment.json, report.json and
+    report.txt, and the proxies for 3D tools: proxy.glb (glTF) and proxy.usda (USD).
+    """
+    from .tasks import run_solve
+
+    lv = tuple(x.strip() for x in levels.split(",") if x.strip())
+    pts = tuple(x.strip() for x in points.split(",") if x.strip()) if points else None
+    _, written, lines = run_solve(drawing, prior_path, output, view=view, camera_path=camera_path, levels=lv, points=pts,
+                                  focal=focal, band=band, prior_range=prior_range, markers_map=markers_map, weights=weights)
+    for line in lines:
+        out.print(line)
+    out.print(f"wrote {output}/: " + ", ".join(p.name for p in written))
+
+
 def _print_alignment(al, rel) -> None:
     s = al.view_search
     how = "found" if s is not None else "given"

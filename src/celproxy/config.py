@@ -8,7 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Tolerances", "TOL", "CameraWeights", "RegistrationWeights", "CAMERA_WEIGHTS", "REGISTRATION_WEIGHTS",
+from .errors import InputError
+
+__all__ = ["Tolerances", "TOL", "ScanSettings", "SCAN_SETTINGS", "PointWeights", "POINT_WEIGHTS", "DEFAULT_LIMB_RADII", "CameraWeights", "RegistrationWeights", "CAMERA_WEIGHTS", "REGISTRATION_WEIGHTS",
            "DEFAULT_FOCAL_FACTOR"]
 
 #: Default focal length as a multiple of the image width: a 50 mm lens on a 36 mm-wide frame.
@@ -60,7 +62,7 @@ class RegistrationWeights:
     difference and ``slide_size`` × its value, both in pixels per metre, beside reprojection in pixels.
     """
 
-    slide_smoothness: float = 100.0
+    slide_smoothness: float = 300.0
     slide_size: float = 2.0
     yaw_starts: int = 8  # initial yaw angles tried, evenly spaced
     loss: str = "soft_l1"  # robust loss of the full solve: a few badly matched poses do not drag the rest
@@ -69,3 +71,104 @@ class RegistrationWeights:
 
 CAMERA_WEIGHTS = CameraWeights()
 REGISTRATION_WEIGHTS = RegistrationWeights()
+
+
+@dataclass(frozen=True)
+class PointWeights:
+    """Level 1, attachment points (paper §3.4.1 and appendix; METHOD.md step 4a).
+
+    Rows of the stacked system and their weights: the ray constraint (the cross product
+    x̃ × M X = 0, divided by the prior's depth so its residual is in pixels), the prior's depth
+    m₃ᵀX = m₃ᵀX̃ (metres), temporal smoothness X_i − X_{i+1} (metres), the normalisation
+    [0 0 0 1] X = 1, and a weak pull of the whole point to the prior X̃ (metres) that only matters
+    where a marker is not drawn (it keeps the system determined there).
+    """
+
+    ray: float = 1000.0  # per pixel: dominant, so the solution lies on the drawn rays (≤ 0.01 px)
+    depth: float = 1.0  # per metre
+    smoothness: float = 0.1  # per metre and frame
+    normalisation: float = 1000.0
+    prior: float = 0.05  # per metre
+
+
+POINT_WEIGHTS = PointWeights()
+
+#: Level 2 default half-widths of each limb at its (start, end) marker, metres (a slim adult), used
+#: where the drawing gives no box and the image scan fails; also what the scene generator draws.
+DEFAULT_LIMB_RADII: dict[str, tuple[float, float]] = {
+    "torso": (0.13, 0.15),
+    "neck": (0.05, 0.05),
+    "l_upper_arm": (0.05, 0.04), "r_upper_arm": (0.05, 0.04),
+    "l_forearm": (0.04, 0.03), "r_forearm": (0.04, 0.03),
+    "l_hand": (0.03, 0.035), "r_hand": (0.03, 0.035),
+    "l_thigh": (0.08, 0.055), "r_thigh": (0.08, 0.055),
+    "l_shin": (0.05, 0.04), "r_shin": (0.05, 0.04),
+    "l_foot": (0.04, 0.03), "r_foot": (0.04, 0.03),
+}
+
+
+@dataclass(frozen=True)
+class ScanSettings:
+    """Tolerances of the level-2 limb-width scan (:mod:`celproxy.proxies.scan`). Lengths are pixels unless named ``*_of_length`` / ``*_of_image``
+    (fractions of the limb's 2D length / of the image's larger side); colours are on a 0–1 scale.
+    """
+
+    #: Where along A→B (fractions of its length) the stations near A and near B lie: ``(first, last)``;
+    #: away from the joints, where the neighbouring limbs overlap the scan.
+    stations_a: tuple[float, float] = (0.20, 0.35)
+    stations_b: tuple[float, float] = (0.65, 0.80)
+    #: Stations per end, evenly spaced over the range above (ends included; a single one in its middle).
+    stations_per_end: int = 5
+    #: Sample spacing along each ray, pixels (rays are sampled bilinearly).
+    step: float = 0.5
+    #: The search stops at this half-width: the smaller of a fraction of the limb's length and a
+    #: fraction of the image's larger side (cartoon limbs are rarely wider than they are long).
+    max_half_width_of_length: float = 1.0
+    max_half_width_of_image: float = 0.25
+    #: Limbs shorter than this in the image (pixels) are not scanned (their stations would coincide).
+    min_length: float = 6.0
+    #: Line art: a pixel is dark (an outline) when its luminance is below (1 − this) × the background's.
+    dark_contrast: float = 0.3
+    #: Filled figures: a pixel is background when every channel is within this of the background colour.
+    background_tolerance: float = 0.1
+    #: The background colour is the median of a border strip this fraction of the image's smaller side
+    #: wide (at least one pixel).
+    border_of_image: float = 0.02
+    #: An edge must last this long along the ray (pixels): one noisy pixel (JPEG ringing) is not an edge.
+    edge_run: float = 1.0
+    #: An edge nearer the axis than this (pixels) counts as "at the axis": the station sits on a line.
+    min_side: float = 2.0
+    #: A limb whose mean half-width at an end is below max(min_half_width, min_half_width_of_length × L)
+    #: is too thin to trust (a stick figure's line, scanned as a filled figure).
+    min_half_width: float = 2.0
+    min_half_width_of_length: float = 0.02
+    #: At least this fraction of the stations of each side and end must find an edge.
+    min_valid_fraction: float = 0.8
+    #: The stations of one side and end disagree (an overlap) when their interquartile range exceeds
+    #: this fraction of their median plus ``spread_slack`` pixels (pixel noise on narrow limbs).
+    max_spread: float = 0.35
+    spread_slack: float = 2.0
+    #: One side's half-width may be at most this many times the other's (plus ``spread_slack``); beyond,
+    #: the two edges belong to different strokes (the axis runs beside a limb drawn as one line).
+    max_side_ratio: float = 4.0
+    #: Automatic style: an axis sample is paint when it is not background-coloured and lies at least
+    #: this fraction of the figure's size (the diagonal of the markers' bounding box; at least 1 px)
+    #: inside the non-background region: deeper than a pen stroke, which is thin beside the figure.
+    paint_depth_of_figure: float = 0.01
+    #: Automatic style: "filled" when at least this fraction of the axis samples is paint, else "line"
+    #: (the axis runs through the light interior of line art, or along the strokes of a stick figure).
+    filled_fraction: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("stations_a", "stations_b"):
+            lo, hi = getattr(self, name)
+            if not 0.0 <= lo <= hi <= 1.0:
+                raise InputError(f"{name} must be (first, last) with 0 <= first <= last <= 1, got {(lo, hi)}",
+                                 field=name)
+        if self.stations_per_end < 1:
+            raise InputError("stations_per_end must be at least 1", field="stations_per_end")
+        if not self.step > 0:
+            raise InputError("step must be a positive number of pixels", field="step")
+
+
+SCAN_SETTINGS = ScanSettings()

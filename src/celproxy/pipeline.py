@@ -12,19 +12,26 @@ from typing import Callable
 import numpy as np
 
 from .camera.estimate import CameraEstimate, estimate_camera
-from .config import CAMERA_WEIGHTS, REGISTRATION_WEIGHTS, CameraWeights, RegistrationWeights
+from .config import CAMERA_WEIGHTS, POINT_WEIGHTS, REGISTRATION_WEIGHTS, CameraWeights, PointWeights, RegistrationWeights
 from .core.camera import Camera, view_rotation
 from .core.drawing import DrawnSequence
 from .errors import InputError
 from .prior.descriptor import retarget_upper_body
+from .proxies.model import Proxy
+from .proxies.points import solve_attachment_points
+from .proxies.scan import scan_limbs
+from .proxies.volumes import solve_volumes
+from .core.markers import LIMBS
 from .prior.register import Registration, register_prior
 from .prior.timewarp import TimeWarp, time_warp
 from .prior.view import ViewEstimate, mirror_permutation, search_view
 
-__all__ = ["PriorAlignment", "common_markers", "sample_prior", "refine_times", "align_prior"]
+__all__ = ["PriorAlignment", "common_markers", "sample_prior", "refine_times", "align_prior", "LEVELS",
+           "SolveResult", "solve_proxy"]
 
-#: Sub-frame timing refinement: clip frames searched on each side of the DTW's time, in steps.
-REFINE_SPAN: float = 1.5
+#: Sub-frame timing refinement: clip frames searched on each side of the DTW's time, one pass per
+#: span (coarse to fine), each in REFINE_STEPS steps.
+REFINE_SPANS: tuple[float, ...] = (1.5, 0.4)
 REFINE_STEPS: int = 5
 
 
@@ -80,7 +87,8 @@ def sample_prior(markers: np.ndarray, times: np.ndarray) -> np.ndarray:
     return (1 - w) * markers[lo] + w * markers[hi]
 
 
-def refine_times(times: np.ndarray, frame_cost: Callable[[np.ndarray], np.ndarray], span: float = REFINE_SPAN) -> np.ndarray:
+def refine_times(times: np.ndarray, frame_cost: Callable[[np.ndarray], np.ndarray], n_frames: int,
+                 spans: tuple[float, ...] = REFINE_SPANS) -> np.ndarray:
     """Sub-frame timing of the prior, jointly with the camera.
 
     For a few offsets of every drawn frame's clip time, ``frame_cost(times)`` fits the cameras to the
@@ -88,18 +96,23 @@ def refine_times(times: np.ndarray, frame_cost: Callable[[np.ndarray], np.ndarra
     with the least error, refined by a parabola through its neighbours. DTW alone leaves the timing
     coarse (half a clip frame at best) and a camera fitted to a mistimed pose turns to make up for it.
 
+    One pass per span, coarse to fine; ``n_frames`` is the clip's length (times stay inside it).
     Returns (F,) clip frames, kept monotone.
     """
-    offs = np.linspace(-span, span, REFINE_STEPS)
-    C = np.stack([frame_cost(times + o) ** 2 for o in offs], axis=1)  # (F, S)
-    best = np.argmin(C, axis=1)
-    out = times + offs[best]
-    i = np.flatnonzero((best > 0) & (best < REFINE_STEPS - 1))
-    c0, c1, c2 = C[i, best[i] - 1], C[i, best[i]], C[i, best[i] + 1]
-    den = c0 - 2 * c1 + c2
-    shift = np.where(den > 0, 0.5 * (c0 - c2) / np.where(den > 0, den, 1.0), 0.0)
-    out[i] += np.clip(shift, -0.5, 0.5) * (offs[1] - offs[0])
-    return np.maximum.accumulate(out)
+    out = np.asarray(times, float)
+    for span in spans:
+        offs = np.linspace(-span, span, REFINE_STEPS)
+        cand = np.clip(out[:, None] + offs[None, :], 0.0, n_frames - 1.0)  # (F, S)
+        C = np.stack([frame_cost(cand[:, k]) ** 2 for k in range(REFINE_STEPS)], axis=1)
+        best = np.argmin(C, axis=1)
+        new = cand[np.arange(len(out)), best]
+        i = np.flatnonzero((best > 0) & (best < REFINE_STEPS - 1))
+        c0, c1, c2 = C[i, best[i] - 1], C[i, best[i]], C[i, best[i] + 1]
+        den = c0 - 2 * c1 + c2
+        shift = np.where(den > 0, 0.5 * (c0 - c2) / np.where(den > 0, den, 1.0), 0.0)
+        new[i] = np.clip(new[i] + np.clip(shift, -0.5, 0.5) * (offs[1] - offs[0]), 0.0, n_frames - 1.0)
+        out = np.maximum.accumulate(new)
+    return out
 
 
 def _perspective_prior(markers: np.ndarray, camera: Camera, times: np.ndarray) -> np.ndarray:
@@ -177,7 +190,7 @@ def align_prior(
         warp = time_warp(drawn, drawing.fps, _perspective_prior(prior, estimate.camera, times), prior_fps,
                          band=band, columns=warp.columns)
         per_frame = replace(camera_weights, window=0)
-        times = refine_times(warp.prior_times, lambda t: fit(t, per_frame).per_frame_px)
+        times = refine_times(warp.prior_times, lambda t: fit(t, per_frame).per_frame_px, len(prior))
         estimate = fit(times)
         cam = estimate.camera
         points = sample_prior(prior, times)
@@ -186,7 +199,15 @@ def align_prior(
         root = prior[:, names.index("pelvis")] if prior_root is None and "pelvis" in names else prior_root
         if root is None:
             root = prior.mean(axis=1)
-        registration = register_prior(drawn, cam, sample_prior(prior, times), root, times, weights=registration_weights)
+        def register(t):
+            return register_prior(drawn, cam, sample_prior(prior, t), root, t, weights=registration_weights)
+
+        def frame_cost(t):
+            # the slide can stand in for a shift in time, so each candidate timing is registered anew
+            return np.nan_to_num(register(t).per_frame_px, nan=1e6)
+
+        times = refine_times(times, frame_cost, len(prior))
+        registration = register(times)
         points = registration.points
     err = np.linalg.norm(cam.frames(F).project(points) - drawn, axis=-1)
     err[np.isnan(drawn[..., 0])] = np.nan
@@ -196,3 +217,119 @@ def align_prior(
     final_warp = TimeWarp(np.rint(times).astype(int), times, warp.cost, warp.path, warp.columns)
     return PriorAlignment(names, final_warp, (float(view[0]), float(view[1])), mirrored, search, cam,
                           camera is None, points, xm, err, registration, estimate, tuple(notes))
+
+
+# ------------------------------------------------------------------------------------ the proxies
+
+LEVELS: tuple[str, ...] = ("points", "volumes", "skeleton")
+
+
+@dataclass(frozen=True, eq=False)
+class SolveResult:
+    """proxy : the proxies. alignment : the fitted prior. reprojection_px : (F, M) of the attachment
+    points (NaN where not drawn). warnings : what went wrong on the way (scan failures, ...)."""
+
+    proxy: Proxy
+    alignment: PriorAlignment
+    reprojection_px: np.ndarray
+    warnings: tuple[str, ...]
+
+
+def solve_proxy(
+    drawing: DrawnSequence,
+    alignment: PriorAlignment,
+    *,
+    levels: tuple[str, ...] = ("points", "volumes"),
+    point_markers: tuple[str, ...] | None = None,
+    images: list[np.ndarray | None] | None = None,
+    masks: list[np.ndarray | None] | None = None,
+    point_weights: PointWeights = POINT_WEIGHTS,
+) -> SolveResult:
+    """Levels 1 and 2 on a drawing whose prior has been fitted (:func:`align_prior`).
+
+    Parameters
+    ----------
+    drawing : DrawnSequence
+    alignment : PriorAlignment
+    levels : of ``"points"``, ``"volumes"`` (``"skeleton"`` is not available yet)
+    point_markers : the markers whose attachment points are reported (default: all)
+    images, masks : per frame, the drawing (H, W[, 3]) and its figure mask, as arrays, or None —
+        for the limb-width scan of level 2
+    """
+    unknown = [lv for lv in levels if lv not in LEVELS]
+    if unknown:
+        raise InputError(f"unknown level(s) {', '.join(unknown)}; expected points, volumes or skeleton", field="levels")
+    if "skeleton" in levels:
+        raise InputError("level 'skeleton' is not available in this version; use points,volumes", field="levels")
+    names = alignment.markers
+    if point_markers is not None:
+        absent = [m for m in point_markers if m not in names]
+        if absent:
+            raise InputError(f"--points names markers the drawing and prior do not share: {', '.join(absent)}",
+                             field="points")
+    F = drawing.n_frames
+    dcols = [drawing.markers.index(m) for m in names]
+    drawn = drawing.points[:, dcols]
+    warnings: list[str] = list(alignment.notes)
+    cam = alignment.camera.frames(F)
+    ap = solve_attachment_points(drawn, cam, alignment.prior_points, point_weights)
+    err = np.linalg.norm(cam.project(ap.points) - drawn, axis=-1)
+    err[np.isnan(drawn[..., 0])] = np.nan
+    filled_counts = ap.filled.sum(axis=0)
+    for m, n in zip(names, filled_counts):
+        if n:
+            warnings.append(f"{m}: not drawn in {n} frame(s); filled from the prior and smoothness")
+    volumes, spheres = (), ()
+    if "volumes" in levels:
+        quads = _limb_quads(drawing, names, images, masks, warnings)
+        volumes, spheres = solve_volumes(ap.points, names, cam, quads)
+        for v in volumes:
+            if all(s == "default" for s in v.source):
+                r1, r2 = (round(float(r), 3) for r in v.radius[0])
+                warnings.append(f"{v.name}: no quadrilateral in any frame; default radii ({r1}, {r2}) m")
+    points = ap.points.copy()
+    if point_markers is not None:
+        keep = np.isin(np.array(names), np.array(point_markers))
+        points[:, ~keep] = np.nan
+    proxy = Proxy(names, drawing.fps, drawing.image_size, cam, points, ap.filled, alignment.warp.prior_frames,
+                  volumes, spheres)
+    return SolveResult(proxy, alignment, err, tuple(warnings))
+
+
+def _limb_quads(drawing, names, images, masks, warnings) -> dict[str, tuple[np.ndarray, list[str]]]:
+    """Per limb: (F, 4, 2) quadrilaterals from the drawing's boxes, else from the image scan."""
+    F = drawing.n_frames
+    out: dict[str, tuple[np.ndarray, list[str]]] = {}
+    for limb in LIMBS:
+        if limb.start in names and limb.end in names:
+            out[limb.name] = (np.full((F, 4, 2), np.nan), ["default"] * F)
+    for limb, arr in drawing.boxes.items():
+        if limb in out:
+            ok = ~np.isnan(arr).any(axis=(1, 2))
+            out[limb][0][ok] = arr[ok]
+            for i in np.flatnonzero(ok):
+                out[limb][1][i] = "box"
+    have_images = images is not None and any(im is not None for im in images)
+    if not have_images:
+        if not drawing.boxes:
+            warnings.append("no images and no limb boxes: collision volumes use default radii")
+        return out
+    failures: dict[str, tuple[list[int], str]] = {}  # limb -> (frames, last reason)
+    for i in range(F):
+        if images[i] is None:
+            continue
+        pts = {m: tuple(drawing.points[i, drawing.markers.index(m)]) for m in names
+               if not np.isnan(drawing.points[i, drawing.markers.index(m), 0])}
+        for res in scan_limbs(images[i], pts, mask=None if masks is None else masks[i]):
+            if res.limb not in out or out[res.limb][1][i] == "box":
+                continue
+            if res.quad is not None:
+                out[res.limb][0][i] = res.quad
+                out[res.limb][1][i] = "scan"
+            else:
+                frames, _ = failures.get(res.limb, ([], ""))
+                reason = (res.warning or "no edge found").removeprefix(f"{res.limb}: ")
+                failures[res.limb] = (frames + [i], reason)
+    for limb, (frames, reason) in failures.items():
+        warnings.append(f"{limb}: limb-width scan failed in {len(frames)} frame(s) ({reason})")
+    return out

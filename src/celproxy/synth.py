@@ -17,6 +17,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 from scipy.ndimage import gaussian_filter1d
 
+from .config import DEFAULT_LIMB_RADII
 from .core.camera import Camera, intrinsics, view_rotation
 from .core.drawing import DrawnSequence
 from .core.markers import LIMBS, MARKER_PARENT, Limb
@@ -35,17 +36,8 @@ __all__ = [
     "render_line_art",
 ]
 
-#: Drawn half-widths of each limb at its (start, end) marker, metres: a slim adult.
-LIMB_RADII: dict[str, tuple[float, float]] = {
-    "torso": (0.13, 0.15),
-    "neck": (0.05, 0.05),
-    "l_upper_arm": (0.05, 0.04), "r_upper_arm": (0.05, 0.04),
-    "l_forearm": (0.04, 0.03), "r_forearm": (0.04, 0.03),
-    "l_hand": (0.03, 0.035), "r_hand": (0.03, 0.035),
-    "l_thigh": (0.08, 0.055), "r_thigh": (0.08, 0.055),
-    "l_shin": (0.05, 0.04), "r_shin": (0.05, 0.04),
-    "l_foot": (0.04, 0.03), "r_foot": (0.04, 0.03),
-}
+#: Drawn half-widths of each limb at its (start, end) marker, metres (the defaults of level 2).
+LIMB_RADII: dict[str, tuple[float, float]] = DEFAULT_LIMB_RADII
 #: Radius of the drawn head, metres; its centre lies this far beyond the head marker, from the neck.
 HEAD_RADIUS: float = 0.11
 HEAD_CENTRE_OFFSET: float = 0.05

@@ -13,7 +13,7 @@ from .io.mocap import read_clip
 from .pipeline import align_prior
 from .synth import facing_yaw
 
-__all__ = ["parse_range", "parse_weights", "run_align"]
+__all__ = ["parse_range", "parse_weights", "run_align", "load_images", "run_solve", "summary_lines"]
 
 
 def parse_range(text: str | None) -> tuple[int, int | None]:
@@ -74,3 +74,95 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
                      camera_weights=cam_w, registration_weights=reg_w)
     rel = ((al.view[0] - yaw + 180.0) % 360.0 - 180.0, al.view[1])
     return al, clip, rel, clip.first_frame + start_in_clip
+
+
+
+def load_images(paths) -> list:
+    """Per frame, the image as an array (H, W) or (H, W, 3|4) uint8, or None where there is no file."""
+    import numpy as np
+    from PIL import Image
+
+    out = []
+    for p in paths:
+        if p is None or not Path(p).exists():
+            out.append(None)
+            continue
+        with Image.open(p) as im:
+            out.append(np.asarray(im.convert("RGBA") if im.mode in ("RGBA", "LA", "P") else
+                                  (im.convert("L") if im.mode in ("L", "1", "I", "I;16") else im.convert("RGB"))))
+    return out
+
+
+def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, camera_path: Path | None = None,
+              levels: tuple[str, ...] = ("points", "volumes"), points: tuple[str, ...] | None = None,
+              focal: float | None = None, band: int | None = None, prior_range: str | None = None,
+              markers_map: Path | None = None, weights: tuple[str, ...] | None = None) -> tuple:
+    """``celproxy solve``: the whole chain, written into ``output`` (replaced as a whole).
+
+    Returns (SolveResult, the files written, the summary's lines).
+    """
+    import numpy as np
+
+    from .io.alignment_json import view_to_dict, write_alignment
+    from .io.atomic import atomic_write_json, atomic_write_text
+    from .io.camera_json import write_camera
+    from .io.outdir import output_folder
+    from .io.proxy_json import report_to_dict, write_proxy
+    from .pipeline import LEVELS, solve_proxy
+
+    bad = [lv for lv in levels if lv not in LEVELS]
+    if bad or not levels:
+        raise InputError(f"unknown level(s) {', '.join(bad) or '(none)'}; expected points, volumes or skeleton", field="levels")
+    if "skeleton" in levels:
+        raise InputError("level 'skeleton' is not available in this version; use points,volumes", field="levels")
+    if "volumes" in levels and "points" not in levels:
+        levels = ("points",) + tuple(levels)  # the volumes' axes are the attachment points
+    drawing = read_drawing(drawing_path)
+    al, clip, rel, first = run_align(drawing_path, prior_path, view=view, camera_path=camera_path, focal=focal,
+                                     band=band, prior_range=prior_range, markers_map=markers_map, weights=weights)
+    images = masks = None
+    if "volumes" in levels:
+        images = load_images(drawing.images)
+        masks = [None if m is None else (np.asarray(m)[..., 0] if np.asarray(m).ndim == 3 else np.asarray(m)) > 0
+                 for m in load_images(drawing.segmentations)]
+    result = solve_proxy(drawing, al, levels=tuple(levels), point_markers=points, images=images, masks=masks)
+    view_d = view_to_dict(al, rel)
+    report = report_to_dict(result, view=view_d)
+    lines = summary_lines(result, rel)
+    written = ["proxy.json", "camera.json", "alignment.json", "report.json", "report.txt"]
+    with output_folder(output) as tmp:
+        write_proxy(result.proxy, tmp / "proxy.json", prior_file=clip.name, view=view_d)
+        write_camera(result.proxy.camera, tmp / "camera.json")
+        write_alignment(al, tmp / "alignment.json", prior_file=clip.name, first_frame=first, relative_view=rel)
+        atomic_write_json(tmp / "report.json", report)
+        atomic_write_text(tmp / "report.txt", "\n".join(lines) + "\n")
+        from .io.gltf import write_proxy_glb
+        from .io.usd import write_proxy_usda
+
+        write_proxy_glb(result.proxy, tmp / "proxy.glb")
+        write_proxy_usda(result.proxy, tmp / "proxy.usda")
+        written += ["proxy.glb", "proxy.usda"]
+    return result, [output / w for w in written], lines
+
+
+def summary_lines(result, rel) -> list[str]:
+    """A short text summary of a solve."""
+    import numpy as np
+
+    al = result.alignment
+    err = result.reprojection_px
+    p = result.proxy
+    lines = [
+        f"{p.n_frames} frames, {len(p.markers)} markers; view azimuth {rel[0]:.1f}°, elevation {rel[1]:.1f}° "
+        f"({'found' if al.view_search is not None else 'given'}{', mirrored' if al.mirrored else ''}); "
+        f"camera {'estimated' if al.camera_estimated else 'given'}",
+        f"time warp cost {al.warp.cost:.4f}; prior reprojection RMS {al.rms_px:.2f} px",
+        f"attachment points: reprojection max {np.nanmax(err):.4f} px over {int(np.isfinite(err).sum())} drawn markers; "
+        f"{int(p.filled.sum())} filled",
+    ]
+    if p.volumes:
+        src = [s for v in p.volumes for s in v.source]
+        lines.append(f"collision volumes: {len(p.volumes)} cylinders, {len(p.spheres)} spheres; radii from "
+                     + ", ".join(f"{k} {src.count(k)}" for k in ("box", "scan", "interpolated", "default") if src.count(k)))
+    lines += [f"warning: {w}" for w in result.warnings]
+    return lines

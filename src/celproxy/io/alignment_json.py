@@ -8,7 +8,7 @@ import numpy as np
 
 from .atomic import atomic_write_json
 
-__all__ = ["FORMAT", "alignment_to_dict", "write_alignment"]
+__all__ = ["FORMAT", "view_to_dict", "alignment_to_dict", "write_alignment"]
 
 FORMAT = "celproxy.alignment"
 
@@ -18,8 +18,8 @@ def _nan_to_none(a: np.ndarray, decimals: int) -> list:
     return [None if np.isnan(v) else float(v) for v in a.ravel()] if a.ndim == 1 else [_nan_to_none(r, decimals) for r in a]
 
 
-def alignment_to_dict(al, *, prior_file: str, first_frame: int, relative_view: tuple[float, float]) -> dict:
-    """``al``: a :class:`celproxy.pipeline.PriorAlignment`."""
+def view_to_dict(al, relative_view: tuple[float, float]) -> dict:
+    """The view of a :class:`celproxy.pipeline.PriorAlignment`, as written in alignment, proxy and report files."""
     search = al.view_search
     view = {
         "azimuth": al.view[0], "elevation": al.view[1], "mirrored": al.mirrored,
@@ -30,6 +30,12 @@ def alignment_to_dict(al, *, prior_file: str, first_frame: int, relative_view: t
         if search.runner_up is not None:
             r = search.runner_up
             view["runner_up"] = {"azimuth": r.azimuth, "elevation": r.elevation, "mirrored": r.mirrored, "cost": r.cost}
+    return view
+
+
+def alignment_to_dict(al, *, prior_file: str, first_frame: int, relative_view: tuple[float, float]) -> dict:
+    """``al``: a :class:`celproxy.pipeline.PriorAlignment`."""
+    view = view_to_dict(al, relative_view)
     per_marker = np.sqrt(np.nanmean(al.reprojection_px ** 2, axis=0))
     return {
         "format": FORMAT,

@@ -78,6 +78,16 @@ class Registration:
     points: np.ndarray
     rms_px: float
     per_frame_px: np.ndarray
+    centre: np.ndarray
+    path: RootPath
+
+    def apply(self, prior: np.ndarray, prior_times: np.ndarray) -> np.ndarray:
+        """The same transform (yaw, translation, slide) applied to the prior at other clip times.
+
+        prior : (F, M, 3) metres, the prior's markers at ``prior_times`` (F,). Returns (F, M, 3).
+        """
+        params = np.concatenate([[np.radians(self.yaw), self.translation[0], self.translation[2]], self.slide])
+        return _apply(params, prior, self.centre, self.path, self.path.at_frames(prior_times))
 
 
 def _apply(params, prior, centre, path, s0):
@@ -197,4 +207,5 @@ def register_prior(
     rms = float(np.sqrt(np.nanmean(np.where(vis, err, np.nan) ** 2)))
     if not np.isfinite(rms):
         raise EstimationError("registration: the prior could not be placed in front of the camera")
-    return Registration(float(np.degrees(full[0])), np.array([full[1], 0.0, full[2]]), full[3:].copy(), pts, rms, per_frame)
+    return Registration(float(np.degrees(full[0])), np.array([full[1], 0.0, full[2]]), full[3:].copy(), pts, rms,
+                        per_frame, centre, path)

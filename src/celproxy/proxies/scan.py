@@ -1,0 +1,391 @@
+"""Scanning a drawing for the thickness of its limbs (paper §3.4.2; METHOD.md step 4b).
+
+For a limb between markers A and B, the quadrilateral p1 p2 p3 p4 that level 2 back-projects is found
+by walking outward from the 2D segment A→B, perpendicular to it, until the edge of the drawn limb:
+
+- line art (dark outlines on a light background, the interior light): the edge is the first *dark*
+  pixel (the paper's "first black pixel"), i.e. the inner side of the outline;
+- filled, painted figures (the interior coloured): the edge is the first *background* pixel, a pixel
+  close to the background colour (estimated from the image border), or ``mask == 0`` when a
+  segmentation mask is given.
+
+Each limb is scanned at several stations near each end (by default 20–35 % and 65–80 % of its length,
+away from the joints where limbs overlap), on both sides, and the median per side and end is kept.
+The quadrilateral's corners lie on the edges found, at the stations' mean positions along the axis
+(27.5 % and 72.5 % by default; :attr:`LimbScan.stations`), each side at its own distance.
+A limb whose scan cannot be trusted gets no quadrilateral but a warning naming the limb and the
+reason (no edge within the search cap; an edge right at the axis: a limb drawn as one line; stations
+that disagree: an overlap; two sides that disagree: edges from different strokes; a limb too thin);
+the caller then uses a default radius.
+
+Conventions: images are arrays (never paths), ``(H, W)`` gray or ``(H, W, 3|4)`` RGB(A), uint8 (or
+any integer type, scaled by its maximum) or float in [0, 1]. Pixel ``(row i, column j)`` has its
+centre at ``x = j, y = i``; x to the right, y down; points are in pixels. "Left" of A→B is the left as
+the image is displayed: the unit normal ``n = (d_y, −d_x) / |d|`` for ``d = B − A``.
+
+Nothing here issues Python warnings: problems come back as strings in :attr:`LimbScan.warning`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+from scipy.ndimage import distance_transform_edt, map_coordinates
+
+from ..core.markers import LIMBS, Limb
+from ..config import SCAN_SETTINGS, ScanSettings
+from ..errors import InputError
+
+__all__ = ["ScanSettings", "LimbScan", "SCAN_SETTINGS", "drawing_style", "scan_limbs", "STYLES"]
+
+# ScanSettings and SCAN_SETTINGS live in celproxy.config (the one home of tolerances); re-exported here.
+
+#: The drawing styles :func:`scan_limbs` knows.
+STYLES: tuple[str, ...] = ("line", "filled")
+
+
+
+
+@dataclass(frozen=True)
+class LimbScan:
+    """The scan of one limb.
+
+    limb : the limb's name (``l_forearm``).
+    quad : (4, 2) float pixels, p1 p2 p3 p4 going round (p1, p2 on the left of A→B near A and near B;
+        p3, p4 on the right near B and near A), at the stations' mean positions along the axis; None when
+        the scan failed.
+    half_widths : (near A, near B) pixels, each the mean of its two sides; None when the scan failed.
+    warning : why the scan failed ("<limb>: <reason>"); None when it succeeded.
+    stations : (t_A, t_B), the fractions of A→B where the quad's ends lie (where the half-widths hold).
+    """
+
+    limb: str
+    quad: np.ndarray | None
+    half_widths: tuple[float, float] | None
+    warning: str | None
+    stations: tuple[float, float] | None = None
+
+
+# ---------------------------------------------------------------------------------------------
+# Inputs
+# ---------------------------------------------------------------------------------------------
+
+
+def _as_float_image(image: np.ndarray) -> np.ndarray:
+    """(H, W, C) float in [0, 1], C = 1 or 3, alpha composited over white."""
+    a = np.asarray(image)
+    if a.ndim == 2:
+        a = a[..., None]
+    if a.ndim != 3 or a.shape[2] not in (1, 2, 3, 4) or a.shape[0] < 2 or a.shape[1] < 2:
+        raise InputError(f"image must be (H, W) gray or (H, W, 3|4) RGB(A), got shape {np.shape(image)}",
+                         field="image")
+    if a.dtype == bool:
+        f = a.astype(float)
+    elif np.issubdtype(a.dtype, np.integer):
+        f = a.astype(float) / float(np.iinfo(a.dtype).max)
+    elif np.issubdtype(a.dtype, np.floating):
+        f = a.astype(float)
+        if not np.all(np.isfinite(f)):
+            raise InputError("image has non-finite values", field="image")
+    else:
+        raise InputError(f"image must be integer or float, got dtype {a.dtype}", field="image")
+    if f.shape[2] in (2, 4):  # gray+alpha or RGBA: composite over white
+        alpha = np.clip(f[..., -1:], 0.0, 1.0)
+        f = f[..., :-1] * alpha + (1.0 - alpha)
+    return f
+
+
+def _as_mask(mask: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray | None:
+    if mask is None:
+        return None
+    m = np.asarray(mask)
+    if m.ndim == 3:
+        m = m[..., 0]
+    if m.shape != shape:
+        raise InputError(f"mask shape {m.shape} does not match the image's {shape}", field="mask")
+    return (m > 0).astype(float)
+
+
+def _points_dict(points) -> dict[str, np.ndarray]:
+    """Marker name → (2,) pixels, dropping absent (NaN) markers."""
+    if isinstance(points, Mapping):
+        items = list(points.items())
+    else:
+        try:
+            names, arr = points
+        except (TypeError, ValueError):
+            raise InputError("points must be {name: (x, y)} or (names, (M, 2) array)", field="points") from None
+        arr = np.asarray(arr, dtype=float)
+        names = list(names)
+        if arr.shape != (len(names), 2):
+            raise InputError(f"points array must be ({len(names)}, 2) for {len(names)} names, got {arr.shape}",
+                             field="points")
+        items = list(zip(names, arr))
+    out = {}
+    for name, p in items:
+        if p is None:
+            continue
+        q = np.asarray(p, dtype=float).reshape(-1)
+        if q.shape != (2,):
+            raise InputError(f"point {name!r} must be (x, y), got {p!r}", field="points")
+        if np.all(np.isfinite(q)):
+            out[str(name)] = q
+    return out
+
+
+def _background(img: np.ndarray, settings: ScanSettings) -> np.ndarray:
+    """(C,) the median colour of the image's border strip."""
+    h, w = img.shape[:2]
+    b = max(1, int(round(settings.border_of_image * min(h, w))))
+    strip = np.concatenate([
+        img[:b].reshape(-1, img.shape[2]), img[-b:].reshape(-1, img.shape[2]),
+        img[:, :b].reshape(-1, img.shape[2]), img[:, -b:].reshape(-1, img.shape[2]),
+    ])
+    return np.median(strip, axis=0)
+
+
+def _luminance(img: np.ndarray) -> np.ndarray:
+    if img.shape[-1] == 1:
+        return img[..., 0]
+    return img @ np.array([0.299, 0.587, 0.114])
+
+
+def _background_distance(img: np.ndarray, bg: np.ndarray) -> np.ndarray:
+    return np.max(np.abs(img - bg), axis=-1)
+
+
+def _edge_field(img: np.ndarray, mask: np.ndarray | None, style: str, settings: ScanSettings):
+    """A field that is ≥ 0 on edge pixels, and its value outside the image (a background pixel)."""
+    bg = _background(img, settings)
+    if style == "line":
+        bg_lum = max(float(_luminance(bg[None, None])[0, 0]), 1e-6)
+        field = (1.0 - _luminance(img) / bg_lum) - settings.dark_contrast
+        outside = -settings.dark_contrast
+        if mask is not None:  # the mask's boundary bounds the search too
+            field = np.maximum(field, 0.5 - mask)
+            outside = 0.5
+        return field, outside
+    if mask is not None:
+        return 0.5 - mask, 0.5
+    return settings.background_tolerance - _background_distance(img, bg), settings.background_tolerance
+
+
+def _sample(field: np.ndarray, xy: np.ndarray, cval: float, order: int = 1) -> np.ndarray:
+    """Bilinear samples of a 2D field at points ``xy`` (..., 2) pixels."""
+    flat = xy.reshape(-1, 2)
+    v = map_coordinates(field, [flat[:, 1], flat[:, 0]], order=order, mode="constant", cval=cval)
+    return v.reshape(xy.shape[:-1])
+
+
+# ---------------------------------------------------------------------------------------------
+# Style
+# ---------------------------------------------------------------------------------------------
+
+
+def _segments(points, limbs: Sequence[Limb]) -> np.ndarray:
+    """(K, 2, 2) limb segments from a (K, 2, 2) array or from the points forms of :func:`scan_limbs`."""
+    if isinstance(points, np.ndarray) and points.ndim == 3:
+        p = np.asarray(points, dtype=float)
+        if p.shape[1:] != (2, 2):
+            raise InputError(f"segments must be (K, 2, 2), got shape {p.shape}", field="points")
+        return p[np.all(np.isfinite(p), axis=(1, 2))]
+    pts = _points_dict(points)
+    segs = [[pts[lb.start], pts[lb.end]] for lb in limbs if lb.start in pts and lb.end in pts]
+    return np.array(segs, dtype=float).reshape(-1, 2, 2)
+
+
+def drawing_style(
+    image: np.ndarray,
+    points,
+    *,
+    limbs: Sequence[Limb] = LIMBS,
+    settings: ScanSettings = SCAN_SETTINGS,
+) -> str:
+    """Whether a drawing is line art (``"line"``) or a filled, painted figure (``"filled"``).
+
+    Samples the image along the limb axes (over the stations' span, 20–80 % by default). In a filled
+    figure the axis runs through paint: pixels unlike the background colour (estimated from the image
+    border), well inside the painted region (``paint_depth_of_figure``). In line art it runs through the
+    light interior, which has the background's colour; in a stick figure along the strokes themselves,
+    which are thin beside the figure. "filled" when at least ``filled_fraction`` of the samples is paint.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3|4) array
+    points : (K, 2, 2) array of segments ``[[xA, yA], [xB, yB]]``, pixels, or the points of
+        :func:`scan_limbs` (``{marker: (x, y)}`` or ``(names, (M, 2) array)``), whose ``limbs`` give the
+        segments.
+
+    Raises
+    ------
+    InputError
+        No segment of non-zero length lies inside the image.
+    """
+    img = _as_float_image(image)
+    segs = _segments(points, limbs)
+    h, w = img.shape[:2]
+    lo, hi = settings.stations_a[0], settings.stations_b[1]
+    xy = []
+    for a, b in segs:
+        length = float(np.hypot(*(b - a)))
+        if length <= 0:
+            continue
+        t = np.linspace(lo, hi, max(2, int(math.ceil(length * (hi - lo)))))[:, None]
+        q = a + t * (b - a)
+        xy.append(q[(q[:, 0] >= 0) & (q[:, 0] <= w - 1) & (q[:, 1] >= 0) & (q[:, 1] <= h - 1)])
+    xy = np.concatenate(xy) if xy else np.zeros((0, 2))
+    if len(xy) == 0:
+        raise InputError("no limb axis lies inside the image: cannot tell the drawing style", field="points")
+    ends = segs.reshape(-1, 2)
+    size = float(np.hypot(*(ends.max(axis=0) - ends.min(axis=0))))
+    figure = _background_distance(img, _background(img, settings)) > settings.background_tolerance
+    depth = distance_transform_edt(figure)  # 0 on background, else pixels to the nearest background pixel
+    paint = _sample(depth, xy, cval=0.0, order=0) >= max(settings.paint_depth_of_figure * size, 1.0)
+    return "filled" if paint.mean() >= settings.filled_fraction else "line"
+
+
+# ---------------------------------------------------------------------------------------------
+# Scan
+# ---------------------------------------------------------------------------------------------
+
+
+def _first_edge(e: np.ndarray, r: np.ndarray, run: int) -> np.ndarray:
+    """Distance of the first edge along each ray (NaN where none): e (R, N) ≥ 0 on edge samples."""
+    ok = e >= 0
+    if run > 1:
+        pad = np.concatenate([ok, np.zeros((ok.shape[0], run - 1), bool)], axis=1).astype(np.int32)
+        cs = np.concatenate([np.zeros((ok.shape[0], 1), np.int32), np.cumsum(pad, axis=1)], axis=1)
+        ok = (cs[:, run:run + ok.shape[1]] - cs[:, :ok.shape[1]]) == run
+    found = ok.any(axis=1)
+    idx = np.argmax(ok, axis=1)
+    rows = np.arange(e.shape[0])
+    prev = np.maximum(idx - 1, 0)
+    e0, e1 = e[rows, prev], e[rows, idx]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(e0 < e1, np.clip(e0 / (e0 - e1), 0.0, 1.0), 1.0)
+    step = r[1] - r[0] if len(r) > 1 else 0.0
+    dist = np.where(idx == 0, 0.0, r[prev] + frac * step)
+    return np.where(found, dist, np.nan)
+
+
+def _spread(span: tuple[float, float], k: int) -> np.ndarray:
+    """k stations evenly spaced over ``span`` (its ends included); one station sits in its middle."""
+    return np.linspace(*span, k) if k > 1 else np.array([0.5 * (span[0] + span[1])])
+
+
+def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outside: float,
+              image_side: float, settings: ScanSettings) -> LimbScan:
+    d = b - a
+    length = float(np.hypot(*d))
+    if length < settings.min_length:
+        return LimbScan(limb.name, None, None,
+                        f"{limb.name}: too short in the image ({length:.1f} px < {settings.min_length:g} px)")
+    u = d / length
+    n = np.array([u[1], -u[0]])  # left of A→B as displayed (y down)
+    cap = min(settings.max_half_width_of_length * length, settings.max_half_width_of_image * image_side)
+    r = np.arange(0.0, cap + 0.5 * settings.step, settings.step)
+    run = max(1, int(round(settings.edge_run / settings.step)))
+    k = max(1, int(settings.stations_per_end))
+    ts = np.array([_spread(settings.stations_a, k), _spread(settings.stations_b, k)])  # (2 ends, k)
+    stations = (float(ts[0].mean()), float(ts[1].mean()))
+    centres = a + ts[..., None] * d  # (2, k, 2)
+    sides = np.array([1.0, -1.0])  # left, right
+    # rays (side, end, station, sample, xy)
+    xy = (centres[None, :, :, None, :]
+          + sides[:, None, None, None, None] * r[None, None, None, :, None] * n)
+    e = _sample(field, xy, outside)
+    dist = _first_edge(e.reshape(-1, len(r)), r, run).reshape(2, 2, k)  # (side, end, station)
+
+    side_name = ("left", "right")
+    end_name = (limb.start, limb.end)
+    values = np.zeros((2, 2))
+    for s in range(2):
+        for j in range(2):
+            v = dist[s, j]
+            at_axis = np.isfinite(v) & (v < settings.min_side)
+            valid = np.isfinite(v) & ~at_axis
+            if valid.sum() < settings.min_valid_fraction * k:
+                if at_axis.sum() >= np.isnan(v).sum():
+                    why = ("edge at the axis (a limb drawn as a single line, a marker off the figure, "
+                           f"or a line across the limb) on the {side_name[s]} near {end_name[j]}")
+                else:
+                    why = f"no edge within {cap:.0f} px on the {side_name[s]} near {end_name[j]}"
+                return LimbScan(limb.name, None, None, f"{limb.name}: {why}", stations)
+            good = v[valid]
+            med = float(np.median(good))
+            q1, q3 = np.percentile(good, [25, 75])
+            if q3 - q1 > settings.max_spread * med + settings.spread_slack:
+                return LimbScan(limb.name, None, None,
+                                f"{limb.name}: stations disagree on the {side_name[s]} near {end_name[j]} "
+                                f"({np.min(good):.0f}–{np.max(good):.0f} px; an overlap?)",
+                                stations)
+            values[s, j] = med
+    for j in range(2):
+        lo_side, hi_side = np.sort(values[:, j])
+        if hi_side > settings.max_side_ratio * lo_side + settings.spread_slack:
+            return LimbScan(limb.name, None, None,
+                            f"{limb.name}: the sides disagree near {end_name[j]} ({values[0, j]:.0f} px left, "
+                            f"{values[1, j]:.0f} px right; the edges belong to different strokes?)",
+                            stations)
+    half = values.mean(axis=0)  # (end,)
+    thin = max(settings.min_half_width, settings.min_half_width_of_length * length)
+    if np.any(half < thin):
+        return LimbScan(limb.name, None, None,
+                        f"{limb.name}: too thin ({np.min(half):.1f} px half-width < {thin:.1f} px; "
+                        "a stick figure?)", stations)
+    t_a, t_b = stations
+    c_a, c_b = a + t_a * d, a + t_b * d
+    quad = np.array([
+        c_a + values[0, 0] * n,
+        c_b + values[0, 1] * n,
+        c_b - values[1, 1] * n,
+        c_a - values[1, 0] * n,
+    ])
+    return LimbScan(limb.name, quad, (float(half[0]), float(half[1])), None, stations)
+
+
+def scan_limbs(
+    image: np.ndarray,
+    points,
+    *,
+    mask: np.ndarray | None = None,
+    style: str = "auto",
+    limbs: Sequence[Limb] = LIMBS,
+    settings: ScanSettings = SCAN_SETTINGS,
+) -> list[LimbScan]:
+    """Scan a drawing for the quadrilateral of each limb.
+
+    Parameters
+    ----------
+    image : (H, W) gray or (H, W, 3|4) RGB(A) array, uint8 or float in [0, 1].
+    points : ``{marker: (x, y)}`` or ``(names, (M, 2) array)``, pixels; NaN = not drawn.
+    mask : (H, W) array, optional; nonzero on the figure. With ``style="filled"`` the edge is
+        ``mask == 0``; with ``"line"`` the mask's boundary also ends the search.
+    style : ``"line"``, ``"filled"`` or ``"auto"`` (:func:`drawing_style` over the limbs' axes).
+    limbs : the limbs to scan; those whose two markers are not both present are skipped.
+
+    Returns
+    -------
+    list of LimbScan, one per limb scanned, in ``limbs`` order.
+    """
+    if style not in STYLES + ("auto",):
+        raise InputError(f"style must be one of 'line', 'filled', 'auto', got {style!r}", field="style")
+    img = _as_float_image(image)
+    h, w = img.shape[:2]
+    m = _as_mask(mask, (h, w))
+    pts = _points_dict(points)
+    todo = [(lb, pts[lb.start], pts[lb.end]) for lb in limbs if lb.start in pts and lb.end in pts]
+    if not todo:
+        return []
+    if style == "auto":
+        segs = np.array([[a, b] for _, a, b in todo])
+        try:
+            style = drawing_style(img, segs, limbs=limbs, settings=settings)
+        except InputError:
+            style = "line"  # every axis outside the image: nothing will be found anyway
+    field, outside = _edge_field(img, m, style, settings)
+    side = float(max(h, w))
+    return [_scan_one(lb, a, b, field, outside, side, settings) for lb, a, b in todo]

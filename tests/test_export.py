@@ -1,0 +1,448 @@
+"""The glTF (.glb) and USD (.usda) exporters: read back, the Khronos validator, atomic writes."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+if not os.environ.get("CI"):  # CI installs the exporters' dependencies: a missing one fails there
+    pytest.importorskip("pygltflib")
+    pytest.importorskip("pxr")
+import pygltflib  # noqa: E402
+from pxr import Gf, Usd, UsdGeom  # noqa: E402
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+from celproxy.core.camera import Camera, intrinsics, look_at  # noqa: E402
+from celproxy.io import meshes  # noqa: E402
+from celproxy.io.gltf import write_proxy_glb  # noqa: E402
+from celproxy.io.usd import write_proxy_usda  # noqa: E402
+from celproxy.proxies.model import Proxy, Sphere, Volume  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+VALIDATE = Path(__file__).with_name("gltf_validate.mjs")
+
+F = 5
+FPS = 24.0
+SIZE = (640, 480)
+NAN_FRAME = 2  # l_wrist is not solved in this frame
+
+
+def make_proxy() -> Proxy:
+    """5 frames; pelvis, l_elbow, l_wrist (NaN in frame 2) and r_wrist (never solved); a tracking camera."""
+    t = np.arange(F, dtype=float)
+    pts = np.full((F, 4, 3), np.nan)
+    pts[:, 0] = np.stack([0.1 * t, np.full(F, 1.0), np.zeros(F)], axis=-1)
+    pts[:, 1] = pts[:, 0] + [0.3, 0.2, 0.05]
+    pts[:, 2] = pts[:, 1] + np.stack([0.25 * np.cos(0.3 * t), -0.05 * t - 0.02, 0.25 * np.sin(0.3 * t)], axis=-1)
+    pts[NAN_FRAME, 2] = np.nan
+    Rs, ts = [], []
+    for i in range(F):
+        R, tt = look_at(np.array([0.5 + 0.2 * i, 1.5, 4.0]), np.array([0.1 * i, 1.0, 0.0]))
+        Rs.append(R)
+        ts.append(tt)
+    K = intrinsics(800.0, SIZE, principal=(330.0, 230.0))
+    cam = Camera(np.repeat(K[None], F, axis=0), np.array(Rs), np.array(ts), SIZE)
+    radius = np.stack([0.05 + 0.005 * t, 0.03 + 0.002 * t], axis=-1)
+    return Proxy(
+        markers=("pelvis", "l_elbow", "l_wrist", "r_wrist"),
+        fps=FPS,
+        image_size=SIZE,
+        camera=cam,
+        points=pts,
+        filled=np.zeros((F, 4), bool),
+        prior_frames=np.arange(F),
+        volumes=(
+            Volume("l_forearm", "l_elbow", "l_wrist", radius),
+            Volume("r_forearm", "l_elbow", "r_wrist", radius),  # needs the never-solved marker
+        ),
+        spheres=(Sphere("l_elbow", 0.05 + 0.001 * t),),
+    )
+
+
+def held(proxy: Proxy, marker: str) -> np.ndarray:
+    p = proxy.point(marker).copy()
+    if marker == "l_wrist":
+        p[NAN_FRAME] = p[NAN_FRAME - 1]  # nearest solved frame; a tie goes to the earlier one
+    return p
+
+
+@pytest.fixture(scope="module")
+def proxy() -> Proxy:
+    return make_proxy()
+
+
+# --------------------------------------------------------------------------------------- meshes
+
+
+def _outward(P, T, outward_dir):
+    v0, v1, v2 = P[T[:, 0]], P[T[:, 1]], P[T[:, 2]]
+    n = np.cross(v1 - v0, v2 - v0)
+    return np.einsum("ij,ij->i", n, outward_dir((v0 + v1 + v2) / 3))
+
+
+def test_unit_meshes_wind_outward():
+    m = meshes.unit_cylinder(16)
+
+    def cyl_out(c):
+        o = c.copy()
+        o[:, 1] = 0
+        o[c[:, 1] > 0.999] = [0, 1, 0]
+        o[c[:, 1] < 0.001] = [0, -1, 0]
+        return o
+
+    assert (_outward(m.positions, m.triangles, cyl_out) > 0).all()
+    assert np.allclose(np.linalg.norm(m.normals, axis=1), 1)
+    top = m.positions[:, 1] == 1
+    moved = np.linalg.norm(m.top_delta, axis=1) > 0
+    assert moved.sum() == 32 and (moved <= top).all()
+    P, N, T = meshes.unit_sphere()
+    assert (_outward(P, T, lambda c: c) > 0).all()
+    assert np.allclose(np.linalg.norm(P, axis=1), 1)
+
+
+def test_hold_nearest_and_never():
+    a = np.array([[np.nan], [1.0], [np.nan], [np.nan], [np.nan], [5.0], [np.nan]])
+    out, ok = meshes.hold(a)
+    assert ok and out[:, 0].tolist() == [1, 1, 1, 1, 5, 5, 5]
+    _, ok = meshes.hold(np.full((3, 3), np.nan))
+    assert not ok
+
+
+def test_axis_rotations_degenerate():
+    axis = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 0], [0, -2, 0], [0, 1e-12, 0]], float)
+    q = meshes.axis_rotations(axis)
+    R = Rotation.from_quat(q).as_matrix()
+    y = R[:, :, 1]
+    assert np.allclose(y[0], [1, 0, 0]) and np.allclose(y[1], [1, 0, 0]) and np.allclose(y[2], [1, 0, 0])
+    assert np.allclose(y[3], [0, -1, 0]) and np.allclose(y[4], y[3])
+    assert np.isfinite(q).all() and np.allclose(np.linalg.norm(q, axis=1), 1)
+    fr = meshes.axis_frames(np.zeros((1, 3)), np.array([[0, 1.0, 0]]), np.array([0.0]), np.array([0.1]))
+    assert fr["scale"][0, 0] == meshes.EPS_RADIUS and np.isfinite(fr["weight"]).all()
+
+
+# ----------------------------------------------------------------------------------------- glTF
+
+
+class Glb:
+    def __init__(self, path: Path):
+        self.g = pygltflib.GLTF2.load_binary(str(path))
+        self.blob = self.g.binary_blob()
+        self.nodes = {n.name: i for i, n in enumerate(self.g.nodes)}
+
+    def data(self, index: int) -> np.ndarray:
+        acc = self.g.accessors[index]
+        view = self.g.bufferViews[acc.bufferView]
+        dtype = {pygltflib.FLOAT: np.float32, pygltflib.UNSIGNED_SHORT: np.uint16, pygltflib.UNSIGNED_INT: np.uint32}[acc.componentType]
+        width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[acc.type]
+        start = view.byteOffset + (acc.byteOffset or 0)
+        a = np.frombuffer(self.blob, dtype=dtype, count=acc.count * width, offset=start)
+        return a.reshape(acc.count, width) if width > 1 else a
+
+    def track(self, node: str, path: str) -> tuple[np.ndarray, np.ndarray]:
+        (anim,) = self.g.animations
+        for ch in anim.channels:
+            if ch.target.node == self.nodes[node] and ch.target.path == path:
+                s = anim.samplers[ch.sampler]
+                assert s.interpolation == "LINEAR"
+                return self.data(s.input), self.data(s.output)
+        raise AssertionError(f"no {path} track on {node}")
+
+
+def _target_position(target) -> int:
+    """A morph target's POSITION accessor (pygltflib reads targets back as dicts)."""
+    return target["POSITION"] if isinstance(target, dict) else target.POSITION
+
+
+@pytest.fixture(scope="module")
+def glb_path(proxy, tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("glb") / "proxy.glb"
+    write_proxy_glb(proxy, path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def glb(glb_path) -> Glb:
+    return Glb(glb_path)
+
+
+def test_glb_nodes_and_metadata(glb, proxy):
+    assert set(glb.nodes) == {"marker_pelvis", "marker_l_elbow", "marker_l_wrist", "volume_l_forearm", "sphere_l_elbow", "camera"}
+    g = glb.g
+    assert len(g.scenes) == 1 and g.scene == 0 and sorted(g.scenes[0].nodes) == list(range(len(g.nodes)))
+    ex = g.asset.extras
+    assert ex["generator"] == "celproxy" and ex["fps"] == FPS and ex["markers"] == list(proxy.markers)
+    assert set(ex["skipped"]) == {"marker_r_wrist", "volume_r_forearm"}
+    for i, acc in enumerate(g.accessors):
+        if acc.componentType == pygltflib.FLOAT:
+            assert np.isfinite(glb.data(i)).all()
+
+
+def test_glb_accessor_bounds(glb):
+    g = glb.g
+    prims = [p for m in g.meshes for p in m.primitives]
+    checked = [p.attributes.POSITION for p in prims] + [_target_position(t) for p in prims for t in p.targets]
+    checked += list({s.input for s in g.animations[0].samplers})
+    assert len(checked) == 4  # cylinder, sphere, the morph target, one shared time input
+    for i in checked:
+        d = glb.data(i).reshape(g.accessors[i].count, -1)
+        assert g.accessors[i].min == pytest.approx(d.min(axis=0).tolist())
+        assert g.accessors[i].max == pytest.approx(d.max(axis=0).tolist())
+    times = glb.data(g.animations[0].samplers[0].input)
+    assert np.allclose(times, np.arange(F) / FPS)
+
+
+def test_glb_marker_translation_holds_the_gap(glb, proxy):
+    for m in ("pelvis", "l_elbow", "l_wrist"):
+        t, v = glb.track(f"marker_{m}", "translation")
+        assert v.shape == (F, 3)
+        np.testing.assert_allclose(v, held(proxy, m), atol=1e-5)
+
+
+def test_glb_volume(glb, proxy):
+    a, b = held(proxy, "l_elbow"), held(proxy, "l_wrist")
+    r = proxy.volumes[0].radius
+    _, tr = glb.track("volume_l_forearm", "translation")
+    _, q = glb.track("volume_l_forearm", "rotation")
+    _, s = glb.track("volume_l_forearm", "scale")
+    _, w = glb.track("volume_l_forearm", "weights")
+    length = np.linalg.norm(b - a, axis=1)
+    np.testing.assert_allclose(tr, a, atol=1e-5)
+    np.testing.assert_allclose(s[:, 1], length, atol=1e-5)
+    np.testing.assert_allclose(s[:, [0, 2]], r[:, [0, 0]], atol=1e-6)
+    np.testing.assert_allclose(w, r[:, 1] / r[:, 0] - 1, atol=1e-5)
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1, atol=1e-6)
+    # The mesh, morphed and transformed as a viewer does, has radius r1 at the start and r2 at the end.
+    (mesh_i,) = {glb.g.nodes[glb.nodes["volume_l_forearm"]].mesh}
+    prim = glb.g.meshes[mesh_i].primitives[0]
+    P = glb.data(prim.attributes.POSITION).astype(float)
+    D = glb.data(_target_position(prim.targets[0])).astype(float)
+    for k in range(F):
+        local = (P + w[k] * D) * s[k]
+        world = local @ Rotation.from_quat(q[k]).as_matrix().T + tr[k]
+        u = (b[k] - a[k]) / length[k]
+        along = (world - a[k]) @ u
+        dist = np.linalg.norm(world - a[k] - along[:, None] * u, axis=1)
+        ring = dist > 1e-6  # not the cap centres
+        at_start, at_end = ring & (np.abs(along) < 1e-5), ring & (np.abs(along - length[k]) < 1e-5)
+        assert at_start.sum() == 32 and at_end.sum() == 32
+        np.testing.assert_allclose(dist[at_start], r[k, 0], atol=1e-5)
+        np.testing.assert_allclose(dist[at_end], r[k, 1], atol=1e-5)
+
+
+def test_glb_sphere(glb, proxy):
+    _, tr = glb.track("sphere_l_elbow", "translation")
+    _, s = glb.track("sphere_l_elbow", "scale")
+    np.testing.assert_allclose(tr, held(proxy, "l_elbow"), atol=1e-5)
+    np.testing.assert_allclose(s, np.repeat(proxy.spheres[0].radius[:, None], 3, axis=1), atol=1e-6)
+
+
+def test_glb_camera(glb, proxy):
+    cam = proxy.camera
+    node = glb.g.nodes[glb.nodes["camera"]]
+    persp = glb.g.cameras[node.camera].perspective
+    assert persp.yfov == pytest.approx(2 * np.arctan(SIZE[1] / (2 * 800.0)))
+    assert persp.aspectRatio == pytest.approx(SIZE[0] / SIZE[1])
+    assert (persp.znear, persp.zfar) == (0.05, 1000.0)
+    _, C = glb.track("camera", "translation")
+    _, q = glb.track("camera", "rotation")
+    np.testing.assert_allclose(C, cam.centers(), atol=1e-5)
+    X = np.array([[0.2, 1.1, 0.1], [0.6, 0.9, -0.3]])  # in front of the camera in every frame
+    Xc = cam.to_camera(np.repeat(X[None], F, axis=0))
+    assert (Xc[..., 2] > 0).all()
+    for k in range(F):
+        Rn = Rotation.from_quat(q[k]).as_matrix()  # glTF camera → world
+        p = (X - C[k]) @ Rn  # world → glTF camera (row vectors: Rnᵀ (X − C))
+        assert (p[:, 2] < 0).all()
+        np.testing.assert_allclose(p, Xc[k] * [1, -1, -1], atol=1e-5)
+
+
+def _validator_missing() -> str | None:
+    """Why the Khronos validator cannot run here, or None when it can."""
+    if shutil.which("node") is None:
+        return "node is not on PATH"
+    if not (ROOT / "node_modules" / "gltf-validator" / "package.json").exists():
+        return "node_modules/gltf-validator is missing (run `npm ci` in the repository root)"
+    return None
+
+
+def _run_validator(path: Path) -> dict:
+    """The validator's summary of ``path``; skips when it is not installed, except under CI, where it fails."""
+    why = _validator_missing()
+    if why is not None:
+        if os.environ.get("CI"):
+            pytest.fail(f"the Khronos glTF validator is required in CI: {why}")
+        pytest.skip(f"Khronos glTF validator not available: {why}")
+    res = subprocess.run([shutil.which("node"), str(VALIDATE), str(path)], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout)
+
+
+def test_glb_khronos_validator(glb_path):
+    report = _run_validator(glb_path)
+    for m in report["messages"]:
+        print(f"glTF validator {m['severity']} {m['code']} {m.get('pointer', '')}: {m['message']}")
+    assert report["numErrors"] == 0, report["messages"]
+
+
+def test_glb_khronos_validator_sees_errors(tmp_path, glb_path):
+    bad = tmp_path / "bad.glb"
+    bad.write_bytes(glb_path.read_bytes()[:200])
+    assert _run_validator(bad)["numErrors"] > 0
+
+
+# ------------------------------------------------------------------------------------------ USD
+
+
+@pytest.fixture(scope="module")
+def stage(proxy, tmp_path_factory):
+    path = tmp_path_factory.mktemp("usd") / "proxy.usda"
+    write_proxy_usda(proxy, path)
+    assert path.read_text().startswith("#usda 1.0")
+    return Usd.Stage.Open(str(path))
+
+
+def test_usd_metadata(stage, proxy):
+    assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.y
+    assert UsdGeom.GetStageMetersPerUnit(stage) == 1.0
+    assert stage.GetTimeCodesPerSecond() == FPS and stage.GetFramesPerSecond() == FPS
+    assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (0, F - 1)
+    assert stage.GetDefaultPrim().GetPath() == "/proxy"
+    data = stage.GetRootLayer().customLayerData
+    assert data["generator"] == "celproxy" and list(data["markers"]) == list(proxy.markers)
+    assert set(data["skipped"]) == {"marker_r_wrist", "volume_r_forearm"}
+    assert not stage.GetPrimAtPath("/proxy/markers/r_wrist").IsValid()
+    assert not stage.GetPrimAtPath("/proxy/volumes/r_forearm").IsValid()
+
+
+def test_usd_marker_translate(stage, proxy):
+    for m in ("pelvis", "l_elbow", "l_wrist"):
+        xf = UsdGeom.Xformable(stage.GetPrimAtPath(f"/proxy/markers/{m}"))
+        (op,) = xf.GetOrderedXformOps()
+        assert op.GetOpType() == UsdGeom.XformOp.TypeTranslate
+        assert op.GetTimeSamples() == list(range(F))
+        got = np.array([op.Get(Usd.TimeCode(k)) for k in range(F)])
+        np.testing.assert_allclose(got, held(proxy, m), atol=1e-9)
+
+
+def test_usd_volume_radii(stage, proxy):
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/proxy/volumes/l_forearm"))
+    assert mesh
+    assert not mesh.GetFaceVertexCountsAttr().ValueMightBeTimeVarying()
+    assert list(mesh.GetFaceVertexCountsAttr().Get()) == [4] * 16 + [16, 16]
+    assert mesh.GetPointsAttr().GetTimeSamples() == list(range(F))
+    a, b = held(proxy, "l_elbow"), held(proxy, "l_wrist")
+    r = proxy.volumes[0].radius
+    for k in range(F):
+        P = np.array(mesh.GetPointsAttr().Get(Usd.TimeCode(k)), float)
+        u = (b[k] - a[k]) / np.linalg.norm(b[k] - a[k])
+        along = (P - a[k]) @ u
+        dist = np.linalg.norm(P - a[k] - along[:, None] * u, axis=1)
+        np.testing.assert_allclose(along[:16], 0, atol=1e-5)
+        np.testing.assert_allclose(along[16:], np.linalg.norm(b[k] - a[k]), atol=1e-5)
+        np.testing.assert_allclose(dist[:16], r[k, 0], atol=1e-5)
+        np.testing.assert_allclose(dist[16:], r[k, 1], atol=1e-5)
+        ext = np.array(mesh.GetExtentAttr().Get(Usd.TimeCode(k)))
+        np.testing.assert_allclose(ext, [P.min(axis=0), P.max(axis=0)], atol=1e-6)
+
+
+def test_usd_sphere(stage, proxy):
+    sph = UsdGeom.Sphere(stage.GetPrimAtPath("/proxy/spheres/l_elbow"))
+    assert sph
+    radius = [sph.GetRadiusAttr().Get(Usd.TimeCode(k)) for k in range(F)]
+    np.testing.assert_allclose(radius, proxy.spheres[0].radius)
+    (op,) = sph.GetOrderedXformOps()
+    np.testing.assert_allclose([op.Get(Usd.TimeCode(k)) for k in range(F)], held(proxy, "l_elbow"))
+
+
+def test_usd_camera_reproduces_the_projection(stage, proxy):
+    ucam = UsdGeom.Camera(stage.GetPrimAtPath("/proxy/camera"))
+    assert ucam
+    w, h = SIZE
+    focal = ucam.GetFocalLengthAttr().Get()
+    assert focal / ucam.GetHorizontalApertureAttr().Get() * w == pytest.approx(800.0)
+    assert focal / ucam.GetVerticalApertureAttr().Get() * h == pytest.approx(800.0)
+    assert tuple(ucam.GetClippingRangeAttr().Get()) == pytest.approx((0.05, 1000.0))
+    X = np.array([[0.2, 1.1, 0.1], [0.6, 0.9, -0.3], [-0.4, 1.6, 0.5]])
+    want = proxy.camera.project(np.repeat(X[None], F, axis=0))
+    for k in range(F):
+        gcam = ucam.GetCamera(Usd.TimeCode(k))
+        fr = gcam.frustum
+        M = fr.ComputeViewMatrix() * fr.ComputeProjectionMatrix()
+        for x, px in zip(X, want[k]):
+            ndc = M.Transform(Gf.Vec3d(*x))
+            got = ((ndc[0] + 1) / 2 * w, (1 - ndc[1]) / 2 * h)
+            assert got == pytest.approx(tuple(px), abs=1e-3)
+        np.testing.assert_allclose(np.array(gcam.transform.ExtractTranslation()), proxy.camera.centers()[k], atol=1e-9)
+
+
+# ------------------------------------------------------------------------------- failure modes
+
+
+@pytest.mark.parametrize("writer, name", [(write_proxy_glb, "proxy.glb"), (write_proxy_usda, "proxy.usda")])
+def test_failed_write_leaves_the_directory_unchanged(tmp_path, monkeypatch, proxy, writer, name):
+    target = tmp_path / name
+    target.write_bytes(b"old")
+    before = sorted(os.listdir(tmp_path))
+
+    def boom(fd):
+        raise OSError("disk full (test)")
+
+    monkeypatch.setattr(os, "fsync", boom)  # after the data went into the temporary file
+    with pytest.raises(OSError, match="disk full"):
+        writer(proxy, target)
+    assert sorted(os.listdir(tmp_path)) == before
+    assert target.read_bytes() == b"old"
+
+
+@pytest.mark.parametrize("writer", [write_proxy_glb, write_proxy_usda])
+def test_bad_proxy_writes_nothing(tmp_path, proxy, writer):
+    bad = Proxy(
+        proxy.markers,
+        proxy.fps,
+        proxy.image_size,
+        proxy.camera,
+        proxy.points,
+        proxy.filled,
+        proxy.prior_frames,
+        volumes=(Volume("tail", "pelvis", "tail_tip", proxy.volumes[0].radius),),
+    )
+    with pytest.raises(ValueError, match="tail_tip"):
+        writer(bad, tmp_path / "out.file")
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("writer, name", [(write_proxy_glb, "static.glb"), (write_proxy_usda, "static.usda")])
+def test_static_camera_and_zero_radius(tmp_path, proxy, writer, name):
+    cam = proxy.camera
+    static = Camera(cam.K[0], cam.R[0], cam.t[0], cam.image_size)
+    radius = proxy.volumes[0].radius.copy()
+    radius[1, 0] = 0.0
+    p = Proxy(
+        proxy.markers,
+        proxy.fps,
+        proxy.image_size,
+        static,
+        proxy.points,
+        proxy.filled,
+        proxy.prior_frames,
+        volumes=(Volume("l_forearm", "l_elbow", "l_wrist", radius),),
+    )
+    writer(p, tmp_path / name)
+    if name.endswith(".glb"):
+        g = Glb(tmp_path / name)
+        _, C = g.track("camera", "translation")
+        np.testing.assert_allclose(C, np.repeat(static.centers(), F, axis=0), atol=1e-5)
+        _, w = g.track("volume_l_forearm", "weights")
+        assert np.isfinite(w).all()
+        if _validator_missing() is None or os.environ.get("CI"):
+            assert _run_validator(tmp_path / name)["numErrors"] == 0
+    else:
+        st = Usd.Stage.Open(str(tmp_path / name))
+        pts = np.array(UsdGeom.Mesh(st.GetPrimAtPath("/proxy/volumes/l_forearm")).GetPointsAttr().Get(Usd.TimeCode(1)))
+        np.testing.assert_allclose(pts[:16], np.repeat(held(proxy, "l_elbow")[1][None], 16, axis=0), atol=1e-6)

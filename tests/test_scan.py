@@ -1,0 +1,302 @@
+"""The limb scan of level 2 (paper §3.4.2; METHOD.md step 4b): quadrilaterals from drawn limbs."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from PIL import Image, ImageDraw
+
+from celproxy.core.markers import LIMBS, Limb
+from celproxy.errors import InputError
+from celproxy.proxies.scan import SCAN_SETTINGS, LimbScan, ScanSettings, drawing_style, scan_limbs
+
+DRAWN = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "drawn"
+WATERCOLOR = DRAWN / "charactergan" / "Watercolor-Man"
+CHARACTERS = DRAWN / "animated-drawings" / "characters"
+
+FOREARM = (Limb("l_forearm", "l_elbow", "l_wrist"),)
+SS = 4  # supersampling of the synthetic drawings (drawn at 4×, box-filtered down: sub-pixel edges)
+
+
+# ------------------------------------------------------------------------------ synthetic drawings
+
+
+def _frame(a, b):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    d = b - a
+    u = d / np.hypot(*d)
+    return a, d, np.array([u[1], -u[0]])  # n: the left of A→B as displayed (the scan's convention)
+
+
+def _limb_outline(a, b, left, right):
+    """Polygon of a limb whose half-width on each side follows ``left(t)``, ``right(t)``."""
+    a, d, n = _frame(a, b)
+    ts = np.linspace(0.0, 1.0, 101)
+    lefts = [a + t * d + left(t) * n for t in ts]
+    rights = [a + t * d - right(t) * n for t in ts[::-1]]
+    return np.array(lefts + rights)
+
+
+def _render(polys, size=(320, 240), background=255):
+    """Draw ``[(polygon, fill), ...]`` in order at SS× and box-filter down; returns (H, W, 3) uint8."""
+    w, h = size
+    im = Image.new("RGB", (w * SS, h * SS), (background,) * 3)
+    dr = ImageDraw.Draw(im)
+    for poly, fill in polys:
+        pts = [tuple(float(v) for v in (p + 0.5) * SS - 0.5) for p in poly]
+        dr.polygon(pts, fill=fill)
+    return np.asarray(im.resize((w, h), Image.BOX))
+
+
+def _step(at_a, at_b):
+    """A half-width of ``at_a`` over the first 40 % of the limb, ``at_b`` over the last 40 %."""
+    return lambda t: at_a if t <= 0.4 else at_b if t >= 0.6 else at_a + (at_b - at_a) * (t - 0.4) / 0.2
+
+
+A, B = (50.0, 70.0), (270.0, 150.0)
+POINTS = {"l_elbow": A, "l_wrist": B}
+
+
+def line_art(left, right, outline=2.0):
+    """Dark outline whose *inner* edge lies at the half-widths (the scan's "first dark pixel")."""
+    outer = _limb_outline(A, B, lambda t: left(t) + outline, lambda t: right(t) + outline)
+    inner = _limb_outline(A, B, left, right)
+    return _render([(outer, (20, 20, 20)), (inner, (250, 250, 250))])
+
+
+def filled(left, right, colour=(190, 70, 60)):
+    return _render([(_limb_outline(A, B, left, right), colour)])
+
+
+def _check_quad(scan: LimbScan, left_a, right_a, left_b, right_b, tol):
+    """Corners on the drawn edges: each corner's distance from the axis is its side's half-width."""
+    a, d, n = _frame(A, B)
+    assert scan.quad is not None and scan.quad.shape == (4, 2)
+    t_a, t_b = scan.stations
+    assert 0.2 <= t_a <= 0.35 and 0.65 <= t_b <= 0.8
+    p1, p2, p3, p4 = scan.quad
+    # p1, p2 on the left (+n), p3, p4 on the right; p1, p4 near A, p2, p3 near B
+    for p, t, want in ((p1, t_a, left_a), (p2, t_b, left_b), (p3, t_b, -right_b), (p4, t_a, -right_a)):
+        along = float(np.dot(p - a, d) / np.dot(d, d))
+        across = float(np.dot(p - a, n))
+        assert along == pytest.approx(t, abs=1e-6)
+        assert across == pytest.approx(want, rel=tol)
+
+
+def test_line_art_step_limb_half_widths_and_corners():
+    img = line_art(_step(12, 8), _step(12, 8))
+    assert drawing_style(img, POINTS, limbs=FOREARM) == "line"
+    (s,) = scan_limbs(img, POINTS, limbs=FOREARM)
+    assert s.limb == "l_forearm" and s.warning is None
+    assert s.half_widths[0] == pytest.approx(12, rel=0.10)
+    assert s.half_widths[1] == pytest.approx(8, rel=0.10)
+    _check_quad(s, 12, 12, 8, 8, tol=0.10)
+
+
+def test_line_art_linear_taper_and_unequal_sides():
+    # 14 → 8 px on the left, 10 → 6 px on the right; the scan reports the width at its stations.
+    left, right = (lambda t: 14 - 6 * t), (lambda t: 10 - 4 * t)
+    img = line_art(left, right)
+    (s,) = scan_limbs(img, POINTS, limbs=FOREARM, style="line")
+    assert s.warning is None
+    t_a, t_b = s.stations
+    _check_quad(s, left(t_a), right(t_a), left(t_b), right(t_b), tol=0.10)
+    assert s.half_widths[0] == pytest.approx((left(t_a) + right(t_a)) / 2, rel=0.10)
+    assert s.half_widths[1] == pytest.approx((left(t_b) + right(t_b)) / 2, rel=0.10)
+
+
+def test_filled_limb_on_white():
+    img = filled(_step(12, 8), _step(12, 8))
+    assert drawing_style(img, POINTS, limbs=FOREARM) == "filled"
+    (s,) = scan_limbs(img, POINTS, limbs=FOREARM)
+    assert s.warning is None
+    assert s.half_widths == pytest.approx((12, 8), rel=0.10)
+    _check_quad(s, 12, 12, 8, 8, tol=0.10)
+    # the same drawing scanned as line art: the first dark pixel is right at the axis
+    (s_line,) = scan_limbs(img, POINTS, limbs=FOREARM, style="line")
+    assert s_line.quad is None and "edge at the axis" in s_line.warning
+
+
+def test_filled_with_mask_and_rgba_float_gray_inputs():
+    # paint almost the background's colour: only the mask tells the figure from the paper
+    img = filled(_step(12, 8), _step(12, 8), colour=(252, 252, 252))
+    mask = filled(_step(12, 8), _step(12, 8), colour=(0, 0, 0))[..., 0] < 128
+    (s,) = scan_limbs(img, POINTS, mask=mask, style="filled", limbs=FOREARM)
+    assert s.half_widths == pytest.approx((12, 8), rel=0.10)
+    painted = filled(_step(12, 8), _step(12, 8))
+    rgba = np.dstack([painted, np.full(painted.shape[:2], 255, np.uint8)])
+    for variant in (rgba, painted / 255.0, painted.mean(axis=2).astype(np.uint8)):
+        (v,) = scan_limbs(variant, (["l_elbow", "l_wrist"], np.array([A, B])), limbs=FOREARM)
+        assert v.half_widths == pytest.approx((12, 8), rel=0.10)
+
+
+@pytest.mark.parametrize("width", [1, 2])
+@pytest.mark.parametrize("style", ["auto", "line", "filled"])
+def test_stick_figure_warns(width, style):
+    im = Image.new("RGB", (320, 240), "white")
+    ImageDraw.Draw(im).line([A, B], fill=(30, 30, 30), width=width)
+    img = np.asarray(im)
+    assert drawing_style(img, POINTS, limbs=FOREARM) == "line"
+    (s,) = scan_limbs(img, POINTS, limbs=FOREARM, style=style)
+    assert s.quad is None and s.half_widths is None
+    assert s.warning.startswith("l_forearm: ")
+    assert "edge at the axis" in s.warning or "too thin" in s.warning
+
+
+def test_no_edge_within_cap_and_overlap():
+    # a line-art limb open on one side: no edge within the cap
+    a, d, n = _frame(A, B)
+    im = Image.new("RGB", (320, 240), "white")
+    ImageDraw.Draw(im).line([tuple(a + 10 * n), tuple(a + d + 10 * n)], fill=(0, 0, 0), width=2)
+    (s,) = scan_limbs(np.asarray(im), POINTS, limbs=FOREARM, style="line")
+    assert s.quad is None and "no edge within" in s.warning and "right" in s.warning
+    # a filled limb with a big blob (a torso) beside its A end: the stations disagree or find nothing
+    torso = np.array([a - 2 * n, a + 0.3 * d - 2 * n, a + 0.3 * d - 60 * n, a - 60 * n])
+    img = _render([(_limb_outline(A, B, _step(12, 8), _step(12, 8)), (190, 70, 60)), (torso, (60, 90, 200))])
+    (s,) = scan_limbs(img, POINTS, limbs=FOREARM, style="filled")
+    assert s.quad is None and s.warning is not None
+
+
+def test_missing_markers_and_bad_inputs():
+    img = filled(_step(12, 8), _step(12, 8))
+    pts = {"l_elbow": A, "l_wrist": B, "l_shoulder": (np.nan, np.nan)}
+    out = scan_limbs(img, pts)  # every limb but the forearm lacks a marker: skipped, no entry
+    assert [s.limb for s in out] == ["l_forearm"]
+    assert scan_limbs(img, {"l_elbow": A}) == []
+    with pytest.raises(InputError):
+        scan_limbs(img, POINTS, style="pencil")
+    with pytest.raises(InputError):
+        scan_limbs(img, POINTS, mask=np.ones((10, 10)))
+    with pytest.raises(InputError):
+        scan_limbs(img[..., :2].reshape(-1), POINTS)
+    with pytest.raises(InputError):
+        scan_limbs(img, (["l_elbow", "l_wrist"], np.zeros((3, 2))))
+    # too short to scan
+    (s,) = scan_limbs(img, {"l_elbow": A, "l_wrist": (A[0] + 2, A[1])}, limbs=FOREARM)
+    assert s.quad is None and "too short" in s.warning
+
+
+def test_settings_are_frozen_and_documented_defaults():
+    assert SCAN_SETTINGS == ScanSettings()
+    with pytest.raises(AttributeError):
+        SCAN_SETTINGS.step = 1.0  # type: ignore[misc]
+    assert SCAN_SETTINGS.stations_a == (0.20, 0.35) and SCAN_SETTINGS.stations_b == (0.65, 0.80)
+    with pytest.raises(InputError):
+        ScanSettings(stations_a=(0.4, 0.2))
+    with pytest.raises(InputError):
+        ScanSettings(step=0)
+    # custom settings reach the scan: one station per end, in the middle of each range
+    img = filled(_step(12, 8), _step(12, 8))
+    (s,) = scan_limbs(img, POINTS, limbs=FOREARM, settings=ScanSettings(stations_per_end=1,
+                                                                        stations_a=(0.3, 0.3)))
+    assert s.stations == pytest.approx((0.3, 0.725)) and s.half_widths == pytest.approx((12, 8), rel=0.10)
+
+
+# ------------------------------------------------------------------------------------ real drawings
+
+needs_drawn = pytest.mark.skipif(not DRAWN.is_dir(), reason=f"real drawings not found at {DRAWN}")
+
+_CG_NAMES = {"Head": "head"}
+_AD_NAMES = {"hip": "pelvis", "neck": "neck"}
+for _side, _p in (("Left", "l_"), ("Right", "r_")):
+    for _part, _marker in (("Shoulder", "shoulder"), ("Elbow", "elbow"), ("Hand", "wrist"),
+                           ("Hip", "hip"), ("Knee", "knee"), ("Foot", "ankle")):
+        _CG_NAMES[f"{_side}-{_part}"] = _p + _marker
+        _AD_NAMES[f"{_side.lower()}_{_part.lower()}"] = _p + _marker
+
+
+def watercolor(frame: str):
+    with open(WATERCOLOR / "keypoints.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    pts = {_CG_NAMES[r[0]]: (float(r[1]), float(r[2])) for r in rows if r[3] == frame and r[0] in _CG_NAMES}
+    return np.asarray(Image.open(WATERCOLOR / frame)), pts
+
+
+def character(name: str):
+    folder = CHARACTERS / name
+    cfg = yaml.safe_load((folder / "char_cfg.yaml").read_text())
+    pts = {_AD_NAMES[j["name"]]: tuple(map(float, j["loc"])) for j in cfg["skeleton"] if j["name"] in _AD_NAMES}
+    return np.asarray(Image.open(folder / "texture.png")), np.asarray(Image.open(folder / "mask.png")), pts
+
+
+# Hand measurements. For each limb: perpendicular intensity profiles printed with numpy (nearest pixel,
+# 1 px steps out from the axis A→B) at t = 0.20, 0.275, 0.35 and 0.65, 0.725, 0.80 of its length,
+# both sides, read by eye. Watercolor-Man (painted on white): the distance to the first pixel that is
+# white (within ~25 levels of 255 in every channel; faint tints kept as figure). char1 (purple marker
+# on grey paper ~145): the distance to the first clearly inked pixel (luminance below ~100; ink ~50).
+# Per station the two sides were averaged; the number below is the median of the three stations at
+# each end, in pixels (near A, near B). E.g. Watercolor 0001 l_thigh at t = 0.275 (row y = 138):
+# axis x = 70.8, first white pixels at x = 86 (left, +x) and x = 59 (right): 15 and 12 px → 13.5.
+WATERCOLOR_HAND = {
+    ("0001.jpg", "l_thigh"): (13.3, 14.0),  # the two thighs share one baggy trouser shape
+    ("0001.jpg", "r_thigh"): (13.3, 15.5),
+    ("0001.jpg", "l_shin"): (19.0, 5.3),  # trouser hem near the knee, then the thin red sock
+    ("0020.jpg", "l_upper_arm"): (6.5, 7.8),  # the forward arm, clear of the torso
+}
+CHAR1_HAND = {
+    "l_upper_arm": (33.5, 35.3),
+    "r_upper_arm": (28.0, 28.0),
+    "l_thigh": (43.5, 47.0),
+    "r_thigh": (34.3, 45.0),
+}
+
+
+@needs_drawn
+@pytest.mark.parametrize("frame", sorted({f for f, _ in WATERCOLOR_HAND}))
+def test_watercolor_man_matches_hand_measurements(frame):
+    img, pts = watercolor(frame)
+    assert drawing_style(img, pts) == "filled"
+    scans = {s.limb: s for s in scan_limbs(img, pts)}
+    assert "torso" not in scans and "neck" not in scans  # no pelvis, no neck marker: skipped
+    for (f, limb), hand in WATERCOLOR_HAND.items():
+        if f != frame:
+            continue
+        s = scans[limb]
+        assert s.warning is None, s.warning
+        assert s.half_widths == pytest.approx(hand, rel=0.25), limb
+
+
+@needs_drawn
+def test_watercolor_man_arm_over_the_torso_fails():
+    img, pts = watercolor("0001.jpg")
+    scans = {s.limb: s for s in scan_limbs(img, pts)}
+    # both upper arms lie over the shirt: one side of the scan runs into the torso's paint
+    for limb in ("l_upper_arm", "r_upper_arm"):
+        assert scans[limb].quad is None and scans[limb].warning.startswith(limb + ": ")
+
+
+@needs_drawn
+@pytest.mark.parametrize("use_mask", [False, True])
+def test_char1_outline_drawing_matches_hand_measurements(use_mask):
+    img, mask, pts = character("char1")
+    assert drawing_style(img, pts) == "line"
+    scans = {s.limb: s for s in scan_limbs(img, pts, mask=mask if use_mask else None)}
+    for limb, hand in CHAR1_HAND.items():
+        s = scans[limb]
+        assert s.warning is None, s.warning
+        assert s.half_widths == pytest.approx(hand, rel=0.25), limb
+    # the quad's corners sit just inside the outline: the pixel 3 px further out is ink
+    lum = img[..., :3].astype(float) @ np.array([0.299, 0.587, 0.114])
+    for limb in CHAR1_HAND:
+        q = scans[limb].quad
+        centre_a, centre_b = (q[0] + q[3]) / 2, (q[1] + q[2]) / 2
+        for corner, centre in ((q[0], centre_a), (q[3], centre_a), (q[1], centre_b), (q[2], centre_b)):
+            out = corner + 3 * (corner - centre) / np.linalg.norm(corner - centre)
+            assert lum[int(round(out[1])), int(round(out[0]))] < 110, (limb, corner)
+
+
+@needs_drawn
+@pytest.mark.parametrize("use_mask", [False, True])
+def test_char4_stick_figure_warns(use_mask):
+    img, mask, pts = character("char4")
+    assert drawing_style(img, pts) == "line"
+    scans = scan_limbs(img, pts, mask=mask if use_mask else None)
+    limbs = {s.limb for s in scans}
+    assert {"l_forearm", "r_forearm", "l_thigh", "r_shin"} <= limbs
+    for s in scans:
+        assert s.quad is None and s.half_widths is None, s.limb
+        assert s.warning.startswith(s.limb + ": ")
