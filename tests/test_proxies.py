@@ -14,7 +14,6 @@ from celproxy.config import DEFAULT_LIMB_RADII
 from celproxy.core.markers import LIMBS
 from celproxy.io.mocap import read_clip
 from celproxy.pipeline import align_prior, solve_proxy
-from celproxy.proxies.points import solve_attachment_points
 from celproxy.synth import SynthOptions, make_scene
 
 from conftest import MOCAP
