@@ -10,7 +10,7 @@ import pytest
 import yaml
 from PIL import Image, ImageDraw
 
-from celproxy.core.markers import LIMBS, Limb
+from celproxy.core.markers import Limb
 from celproxy.errors import InputError
 from celproxy.proxies.scan import SCAN_SETTINGS, LimbScan, ScanSettings, drawing_style, scan_limbs
 
