@@ -152,7 +152,7 @@ def test_solve_cli_writes_everything(sample_dir, tmp_path):
 
 
 @pytest.mark.parametrize("args, match", [
-    (["--levels", "skeleton"], "level 'skeleton' is not available"),
+    (["--levels", "points,skeleton", "--pca-dims", "zero"], "expected a whole number or 'all'"),
     (["--levels", "points,clouds"], "unknown level"),
     (["--points", "l_wrist,l_nose"], "--points names markers"),
 ])

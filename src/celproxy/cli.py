@@ -201,8 +201,9 @@ def align(drawing: Path, prior_path: Path, view, camera_path, focal, band, prior
 
     from .tasks import run_align
 
-    al, clip, rel, first = run_align(drawing, prior_path, view=view, camera_path=camera_path, focal=focal,
-                                     band=band, prior_range=prior_range, markers_map=markers_map, weights=weights)
+    run = run_align(drawing, prior_path, view=view, camera_path=camera_path, focal=focal,
+                    band=band, prior_range=prior_range, markers_map=markers_map, weights=weights)
+    al, clip, rel, first = run.alignment, run.clip, run.relative_view, run.first_frame
     with output_folder(output) as tmp:
         write_camera(al.camera, tmp / "camera.json")
         write_alignment(al, tmp / "alignment.json", prior_file=clip.name, first_frame=first, relative_view=rel)
@@ -215,27 +216,32 @@ def align(drawing: Path, prior_path: Path, view, camera_path, focal, band, prior
 @click.option("--prior", "prior_path", type=click.Path(path_type=Path), required=True, help="The motion-capture prior (BVH).")
 @click.option("--camera", "camera_path", type=click.Path(path_type=Path), help="A known camera (celproxy.camera); else it is estimated.")
 @click.option("--view", nargs=2, type=float, metavar="AZ EL", help="The artist's view relative to the character (degrees); searched when not given.")
-@click.option("--levels", default="points,volumes", show_default=True, help="Comma-separated: points, volumes (skeleton: not yet).")
+@click.option("--levels", default="points,volumes", show_default=True, help="Comma-separated: points, volumes, skeleton.")
 @click.option("--points", "points", help="Comma-separated markers whose attachment points to report (default: all).")
 @click.option("--focal", type=float, help="Focal length for camera estimation, pixels (default 1.4 × width).")
 @click.option("--band", type=int, help="Sakoe-Chiba band of the time warp, drawn frames.")
 @click.option("--prior-range", metavar="START:END", help="Use only these frames of the clip (file frames, END exclusive).")
 @click.option("--markers-map", type=click.Path(path_type=Path), help="JSON/YAML {marker: joint} overrides for the rig.")
 @click.option("--weight", "weights", multiple=True, metavar="NAME=VALUE", help="Override a weight of celproxy.config.")
+@click.option("--pca-set", "pca_set", multiple=True, type=click.Path(path_type=Path), metavar="CLIP",
+              help="Level 3: more clips of the activity for the PCA subspace (repeatable; the prior is always in it).")
+@click.option("--pca-dims", default=None, metavar="P|all", help="Level 3: subspace dimensions (default 20; 'all': full space).")
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Output folder (replaced if celproxy wrote it).")
 def solve(drawing: Path, prior_path: Path, camera_path, view, levels: str, points, focal, band, prior_range, markers_map,
-          weights, output: Path) -> None:
-    """The whole chain: time warp, view, camera, attachment points and collision volumes.
+          weights, pca_set, pca_dims, output: Path) -> None:
+    """The whole chain: time warp, view, camera, attachment points, collision volumes, skeleton.
 
     Writes OUTPUT/proxy.json (celproxy.proxy), camera.json, alignment.json, report.json and
-    report.txt, and the proxies for 3D tools: proxy.glb (glTF) and proxy.usda (USD).
+    report.txt, and the proxies for 3D tools: proxy.glb (glTF) and proxy.usda (USD); with the
+    skeleton level, skeleton.bvh and skeleton.glb (a glTF skin).
     """
     from .tasks import run_solve
 
     lv = tuple(x.strip() for x in levels.split(",") if x.strip())
     pts = tuple(x.strip() for x in points.split(",") if x.strip()) if points else None
     _, written, lines = run_solve(drawing, prior_path, output, view=view, camera_path=camera_path, levels=lv, points=pts,
-                                  focal=focal, band=band, prior_range=prior_range, markers_map=markers_map, weights=weights)
+                                  focal=focal, band=band, prior_range=prior_range, markers_map=markers_map, weights=weights,
+                                  pca_set=pca_set, pca_dims=pca_dims)
     for line in lines:
         out.print(line)
     out.print(f"wrote {output}/: " + ", ".join(p.name for p in written))

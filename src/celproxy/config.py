@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from .errors import InputError
 
-__all__ = ["Tolerances", "TOL", "ScanSettings", "SCAN_SETTINGS", "PointWeights", "POINT_WEIGHTS", "DEFAULT_LIMB_RADII", "CameraWeights", "RegistrationWeights", "CAMERA_WEIGHTS", "REGISTRATION_WEIGHTS",
+__all__ = ["SkeletonWeights", "SKELETON_WEIGHTS", "Tolerances", "TOL", "ScanSettings", "SCAN_SETTINGS", "PointWeights", "POINT_WEIGHTS", "DEFAULT_LIMB_RADII", "CameraWeights", "RegistrationWeights", "CAMERA_WEIGHTS", "REGISTRATION_WEIGHTS",
            "DEFAULT_FOCAL_FACTOR"]
 
 #: Default focal length as a multiple of the image width: a 50 mm lens on a 36 mm-wide frame.
@@ -172,3 +172,22 @@ class ScanSettings:
 
 
 SCAN_SETTINGS = ScanSettings()
+
+
+@dataclass(frozen=True)
+class SkeletonWeights:
+    """Level 3, the skeleton (paper §3.4.3; METHOD.md step 4c). Every row's residual is in metres.
+
+    input : the modified pose x^m under the orthographic view (image-plane metres).
+    prior : the time-aligned prior, per coordinate.
+    bone : the linearised bone-length rows, divided by 2L so their residual is in metres.
+    pca_dims : the subspace's size P (None: the full space).
+    """
+
+    input: float = 1.0
+    prior: float = 0.3
+    bone: float = 3.0
+    pca_dims: int | None = 20
+
+
+SKELETON_WEIGHTS = SkeletonWeights()

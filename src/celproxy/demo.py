@@ -66,7 +66,8 @@ def run_demo(output: Path, console, progress: Callable) -> dict:
         from .io.truth_json import read_truth
 
         truth = read_truth(sample / "truth.json")
-        al, prior_clip, rel, first = run_align(sample / "drawing.json", sample / "prior_walk_06_01.bvh")
+        run = run_align(sample / "drawing.json", sample / "prior_walk_06_01.bvh")
+        al, prior_clip, rel, first = run.alignment, run.clip, run.relative_view, run.first_frame
         align_dir = tmp / "align"
         align_dir.mkdir()
         write_camera(al.camera, align_dir / "camera.json")

@@ -12,7 +12,8 @@ from typing import Callable
 import numpy as np
 
 from .camera.estimate import CameraEstimate, estimate_camera
-from .config import CAMERA_WEIGHTS, POINT_WEIGHTS, REGISTRATION_WEIGHTS, CameraWeights, PointWeights, RegistrationWeights
+from .config import (CAMERA_WEIGHTS, POINT_WEIGHTS, REGISTRATION_WEIGHTS, SKELETON_WEIGHTS, CameraWeights,
+                     PointWeights, RegistrationWeights, SkeletonWeights)
 from .core.camera import Camera, view_rotation
 from .core.drawing import DrawnSequence
 from .errors import InputError
@@ -21,13 +22,18 @@ from .proxies.model import Proxy
 from .proxies.points import solve_attachment_points
 from .proxies.scan import scan_limbs
 from .proxies.volumes import solve_volumes
+from .proxies.skeleton import SkeletonResult, bone_lengths, markers_to_motion, pca_subspace, place, sample_motion, \
+    solve_skeleton_markers
+from .core.markers import ResolvedProfile, mirror_name
+from .core.motion import Motion
+from .core.rotations import rotation_y
 from .core.markers import LIMBS
 from .prior.register import Registration, register_prior
 from .prior.timewarp import TimeWarp, time_warp
 from .prior.view import ViewEstimate, mirror_permutation, search_view
 
 __all__ = ["PriorAlignment", "common_markers", "sample_prior", "refine_times", "align_prior", "LEVELS",
-           "SolveResult", "solve_proxy"]
+           "SolveResult", "solve_proxy", "solve_skeleton"]
 
 #: Sub-frame timing refinement: clip frames searched on each side of the DTW's time, one pass per
 #: span (coarse to fine), each in REFINE_STEPS steps.
@@ -227,12 +233,14 @@ LEVELS: tuple[str, ...] = ("points", "volumes", "skeleton")
 @dataclass(frozen=True, eq=False)
 class SolveResult:
     """proxy : the proxies. alignment : the fitted prior. reprojection_px : (F, M) of the attachment
-    points (NaN where not drawn). warnings : what went wrong on the way (scan failures, ...)."""
+    points (NaN where not drawn). warnings : what went wrong on the way (scan failures, ...).
+    skeleton : level 3, when it ran."""
 
     proxy: Proxy
     alignment: PriorAlignment
     reprojection_px: np.ndarray
     warnings: tuple[str, ...]
+    skeleton: SkeletonResult | None = None
 
 
 def solve_proxy(
@@ -244,6 +252,11 @@ def solve_proxy(
     images: list[np.ndarray | None] | None = None,
     masks: list[np.ndarray | None] | None = None,
     point_weights: PointWeights = POINT_WEIGHTS,
+    prior_motion: Motion | None = None,
+    prior_profile: ResolvedProfile | None = None,
+    prior_markers: np.ndarray | None = None,
+    pca_sets: list[np.ndarray] = (),
+    skeleton_weights: SkeletonWeights = SKELETON_WEIGHTS,
 ) -> SolveResult:
     """Levels 1 and 2 on a drawing whose prior has been fitted (:func:`align_prior`).
 
@@ -251,7 +264,9 @@ def solve_proxy(
     ----------
     drawing : DrawnSequence
     alignment : PriorAlignment
-    levels : of ``"points"``, ``"volumes"`` (``"skeleton"`` is not available yet)
+    levels : of ``"points"``, ``"volumes"``, ``"skeleton"``
+    prior_motion, prior_profile : the prior clip (at its own rate) and its rig's marker profile, for
+        level 3; pca_sets : extra clips' markers (N_k, M, 3) in ``alignment.markers`` columns
     point_markers : the markers whose attachment points are reported (default: all)
     images, masks : per frame, the drawing (H, W[, 3]) and its figure mask, as arrays, or None —
         for the limb-width scan of level 2
@@ -259,8 +274,8 @@ def solve_proxy(
     unknown = [lv for lv in levels if lv not in LEVELS]
     if unknown:
         raise InputError(f"unknown level(s) {', '.join(unknown)}; expected points, volumes or skeleton", field="levels")
-    if "skeleton" in levels:
-        raise InputError("level 'skeleton' is not available in this version; use points,volumes", field="levels")
+    if "skeleton" in levels and (prior_motion is None or prior_profile is None or prior_markers is None):
+        raise ValueError("level 3 needs prior_motion, prior_profile and prior_markers")
     names = alignment.markers
     if point_markers is not None:
         absent = [m for m in point_markers if m not in names]
@@ -287,13 +302,52 @@ def solve_proxy(
             if all(s == "default" for s in v.source):
                 r1, r2 = (round(float(r), 3) for r in v.radius[0])
                 warnings.append(f"{v.name}: no quadrilateral in any frame; default radii ({r1}, {r2}) m")
+    skeleton = None
+    if "skeleton" in levels:
+        skeleton = solve_skeleton(alignment, prior_motion, prior_profile, prior_markers, drawing.fps, pca_sets,
+                                  skeleton_weights)
+        if skeleton.subspace.note:
+            warnings.append(skeleton.subspace.note)
     points = ap.points.copy()
     if point_markers is not None:
         keep = np.isin(np.array(names), np.array(point_markers))
         points[:, ~keep] = np.nan
     proxy = Proxy(names, drawing.fps, drawing.image_size, cam, points, ap.filled, alignment.warp.prior_frames,
                   volumes, spheres)
-    return SolveResult(proxy, alignment, err, tuple(warnings))
+    return SolveResult(proxy, alignment, err, tuple(warnings), skeleton)
+
+
+def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profile: ResolvedProfile,
+                   prior_markers: np.ndarray, fps: float, pca_sets=(),
+                   weights: SkeletonWeights = SKELETON_WEIGHTS) -> SkeletonResult:
+    """Level 3 (paper §3.4.3): the closed-form markers in the PCA subspace, then joint angles.
+
+    prior_markers : (N, M, 3) the prior clip's markers in ``alignment.markers`` columns (unmirrored).
+    fps : the drawing's frame rate (the skeleton's).
+    pca_sets : more clips' markers, same columns, for the activity-specific subspace.
+    """
+    names = alignment.markers
+    if "pelvis" not in names:
+        raise InputError("level 3 needs the pelvis marker in the drawing", field="markers")
+    perm = mirror_permutation(names) if alignment.mirrored else np.arange(len(names))
+    prior = prior_markers[:, perm]
+    times = alignment.warp.prior_times
+    X_prior = sample_prior(prior, times)
+    lengths = bone_lengths(prior, names)
+    sub = pca_subspace([prior] + [s[:, perm] for s in pca_sets], names.index("pelvis"), weights.pca_dims)
+    solved = solve_skeleton_markers(alignment.modified_pose, X_prior, alignment.view, names, lengths, sub, weights)
+    joint_names = tuple(mirror_name(m) for m in names) if alignment.mirrored else names
+    base = sample_motion(prior_motion, times, fps)
+    motion = markers_to_motion(base, prior_profile, joint_names, solved)
+    if alignment.registration is not None:
+        reg = alignment.registration
+        offsets = reg.frame_offsets(times)
+        motion = place(motion, reg.yaw, reg.centre, offsets)
+        R = rotation_y(np.radians(reg.yaw))
+        solved = (solved - reg.centre) @ R.T + reg.centre + offsets[:, None]
+    fk = motion.markers(ResolvedProfile(prior_profile.profile, joint_names,
+                                        tuple(prior_profile.joint_of(m) for m in joint_names)))
+    return SkeletonResult(motion, fk, solved, sub)
 
 
 def _limb_quads(drawing, names, images, masks, warnings) -> dict[str, tuple[np.ndarray, list[str]]]:

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
-from .config import CAMERA_WEIGHTS, REGISTRATION_WEIGHTS, CameraWeights, RegistrationWeights
+from .config import CAMERA_WEIGHTS, REGISTRATION_WEIGHTS, SKELETON_WEIGHTS, CameraWeights, RegistrationWeights
 from .errors import InputError
 from .io.camera_json import read_camera
 from .io.drawing_json import read_drawing
@@ -55,7 +55,7 @@ def parse_weights(items: tuple[str, ...] | list[str] | None) -> tuple[CameraWeig
 def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: Path | None = None,
               focal: float | None = None, band: int | None = None, prior_range: str | None = None,
               markers_map: Path | None = None, weights: tuple[str, ...] | None = None):
-    """Load, align (pipeline.align_prior), and return (alignment, clip, relative view, first file frame)."""
+    """Load, align (pipeline.align_prior), and return an :class:`AlignRun`."""
     cam_w, reg_w = parse_weights(weights)
     drawing = read_drawing(drawing_path)
     clip = read_clip(prior_path, markers_map=markers_map)
@@ -73,7 +73,21 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
                      view=world_view, camera=camera, focal=focal, band=band,
                      camera_weights=cam_w, registration_weights=reg_w)
     rel = ((al.view[0] - yaw + 180.0) % 360.0 - 180.0, al.view[1])
-    return al, clip, rel, clip.first_frame + start_in_clip
+    return AlignRun(al, clip, motion, markers, rel, clip.first_frame + start_in_clip)
+
+
+@dataclass(frozen=True, eq=False)
+class AlignRun:
+    """What ``run_align`` found: the alignment, the clip, the part of it used (``motion``, its
+    ``markers`` (N, M, 3) in ``clip.profile.markers`` order), the view relative to the character,
+    and the file frame the used part starts at."""
+
+    alignment: object
+    clip: object
+    motion: object
+    markers: object
+    relative_view: tuple[float, float]
+    first_frame: int
 
 
 
@@ -93,10 +107,26 @@ def load_images(paths) -> list:
     return out
 
 
+def parse_pca_dims(value: str | int | None) -> int | None:
+    """``--pca-dims``: a whole number of dimensions, or ``all`` (the full space). None: the default."""
+    if value is None:
+        return SKELETON_WEIGHTS.pca_dims
+    if isinstance(value, str) and value.strip().lower() == "all":
+        return None
+    try:
+        n = int(value)
+    except (TypeError, ValueError):
+        raise InputError(f"expected a whole number or 'all', got {value!r}", field="pca-dims") from None
+    if n < 1:
+        raise InputError(f"expected at least 1 dimension, got {n}", field="pca-dims")
+    return n
+
+
 def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, camera_path: Path | None = None,
               levels: tuple[str, ...] = ("points", "volumes"), points: tuple[str, ...] | None = None,
               focal: float | None = None, band: int | None = None, prior_range: str | None = None,
-              markers_map: Path | None = None, weights: tuple[str, ...] | None = None) -> tuple:
+              markers_map: Path | None = None, weights: tuple[str, ...] | None = None,
+              pca_set: tuple[Path, ...] = (), pca_dims: str | int | None = None) -> tuple:
     """``celproxy solve``: the whole chain, written into ``output`` (replaced as a whole).
 
     Returns (SolveResult, the files written, the summary's lines).
@@ -113,19 +143,32 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
     bad = [lv for lv in levels if lv not in LEVELS]
     if bad or not levels:
         raise InputError(f"unknown level(s) {', '.join(bad) or '(none)'}; expected points, volumes or skeleton", field="levels")
-    if "skeleton" in levels:
-        raise InputError("level 'skeleton' is not available in this version; use points,volumes", field="levels")
     if "volumes" in levels and "points" not in levels:
         levels = ("points",) + tuple(levels)  # the volumes' axes are the attachment points
     drawing = read_drawing(drawing_path)
-    al, clip, rel, first = run_align(drawing_path, prior_path, view=view, camera_path=camera_path, focal=focal,
-                                     band=band, prior_range=prior_range, markers_map=markers_map, weights=weights)
+    run = run_align(drawing_path, prior_path, view=view, camera_path=camera_path, focal=focal,
+                    band=band, prior_range=prior_range, markers_map=markers_map, weights=weights)
+    al, clip, rel, first = run.alignment, run.clip, run.relative_view, run.first_frame
     images = masks = None
     if "volumes" in levels:
         images = load_images(drawing.images)
         masks = [None if m is None else (np.asarray(m)[..., 0] if np.asarray(m).ndim == 3 else np.asarray(m)) > 0
                  for m in load_images(drawing.segmentations)]
-    result = solve_proxy(drawing, al, levels=tuple(levels), point_markers=points, images=images, masks=masks)
+    skel_kw = {}
+    if "skeleton" in levels:
+        cols = [clip.profile.markers.index(m) for m in al.markers]
+        sets = []
+        for path in pca_set:
+            extra = read_clip(path, markers_map=markers_map)
+            missing = [m for m in al.markers if m not in extra.profile.markers]
+            if missing:
+                raise InputError(f"the PCA clip lacks markers {', '.join(missing)}", source=str(path), field="pca-set")
+            sets.append(extra.markers()[:, [extra.profile.markers.index(m) for m in al.markers]])
+        skel_kw = dict(prior_motion=run.motion, prior_profile=clip.profile, prior_markers=run.markers[:, cols],
+                       pca_sets=sets, skeleton_weights=replace(SKELETON_WEIGHTS, pca_dims=parse_pca_dims(pca_dims)))
+    result = solve_proxy(drawing, al, levels=tuple(levels), point_markers=points, images=images, masks=masks, **skel_kw)
+    if result.skeleton is not None:
+        result = replace(result, proxy=replace(result.proxy, skeleton="skeleton.bvh"))
     view_d = view_to_dict(al, rel)
     report = report_to_dict(result, view=view_d)
     lines = summary_lines(result, rel)
@@ -142,6 +185,13 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
         write_proxy_glb(result.proxy, tmp / "proxy.glb")
         write_proxy_usda(result.proxy, tmp / "proxy.usda")
         written += ["proxy.glb", "proxy.usda"]
+        if result.skeleton is not None:
+            from .io.bvh import write_bvh
+            from .io.gltf_skin import write_skeleton_glb
+
+            write_bvh(result.skeleton.motion, tmp / "skeleton.bvh")
+            write_skeleton_glb(result.skeleton.motion, tmp / "skeleton.glb")
+            written += ["skeleton.bvh", "skeleton.glb"]
     return result, [output / w for w in written], lines
 
 
@@ -160,6 +210,12 @@ def summary_lines(result, rel) -> list[str]:
         f"attachment points: reprojection max {np.nanmax(err):.4f} px over {int(np.isfinite(err).sum())} drawn markers; "
         f"{int(p.filled.sum())} filled",
     ]
+    if result.skeleton is not None:
+        sk = result.skeleton
+        gap = np.linalg.norm(sk.markers - sk.solved, axis=-1)
+        lines.append(f"skeleton: {sk.motion.skeleton.n_joints} joints on the prior's hierarchy, PCA {sk.subspace.basis.shape[1]} "
+                     f"dimensions ({sk.subspace.explained:.1%} of the set's variance); joints within {gap.max() * 100:.1f} cm "
+                     "of the solved markers")
     if p.volumes:
         src = [s for v in p.volumes for s in v.source]
         lines.append(f"collision volumes: {len(p.volumes)} cylinders, {len(p.spheres)} spheres; radii from "

@@ -81,6 +81,14 @@ class Registration:
     centre: np.ndarray
     path: RootPath
 
+    def frame_offsets(self, prior_times: np.ndarray) -> np.ndarray:
+        """(F, 3) metres: what each frame adds after the yaw about ``centre`` (the slide, turned, plus
+        the translation): X' = R_y (X − centre) + centre + offset_i."""
+        zero = np.zeros((len(prior_times), 1, 3))
+        c = self.centre
+        turned = (zero - c) @ rotation_y(np.radians(self.yaw)).T + c
+        return (self.apply(zero, prior_times) - turned)[:, 0]
+
     def apply(self, prior: np.ndarray, prior_times: np.ndarray) -> np.ndarray:
         """The same transform (yaw, translation, slide) applied to the prior at other clip times.
 

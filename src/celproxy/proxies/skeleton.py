@@ -1,0 +1,249 @@
+"""Level 3: the skeleton (paper §3.4.3; METHOD.md step 4c).
+
+Per frame i the unknowns are the 3D markers X_i (3N), taken relative to the prior's pelvis (the root
+moves as in the prior). The rows, weighted by :class:`celproxy.config.SkeletonWeights`:
+
+- input match against the *modified* pose x^m (pose descriptor, §3.2): R₂ₓ₃ X_ij = x^m_ij;
+- motion prior: X_ij = X̃_ij;
+- fixed bone lengths, linearised about the prior: 2 d̃ᵀ(X₁ − X₂) = L² + d̃ᵀd̃ with d̃ = X̃₁ − X̃₂ and L
+  the prior skeleton's length between the two markers;
+
+stacked, and solved in closed form in a PCA subspace of an activity-specific motion set:
+X_i = µ + V b_i, (W A V) b_i = W b − W A µ.
+
+The solved markers then become joint rotations on the prior's own hierarchy (so bone lengths are
+exactly the prior's), from the pelvis outwards: each marker joint is turned so that the directions to
+its next markers match the solved ones (the least rotation for one, Kabsch's for several); the twist
+about a bone, which markers cannot give, stays the prior's, and so do joints that carry no marker.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..config import SKELETON_WEIGHTS, SkeletonWeights
+from ..core.camera import view_rotation
+from ..core.markers import LIMBS, ResolvedProfile
+from ..core.motion import Motion, forward_kinematics
+from ..core.rotations import rotation_y
+from ..errors import EstimationError
+
+__all__ = ["Subspace", "pca_subspace", "bone_lengths", "solve_skeleton_markers", "sample_motion",
+           "markers_to_motion", "SkeletonResult", "place"]
+
+
+@dataclass(frozen=True, eq=False)
+class Subspace:
+    """mean : (3N,), basis : (3N, P) orthonormal columns, explained : fraction of variance kept."""
+
+    mean: np.ndarray
+    basis: np.ndarray
+    explained: float
+    note: str | None = None
+
+
+def _relative(markers: np.ndarray, root: int) -> np.ndarray:
+    return (markers - markers[:, root:root + 1]).reshape(markers.shape[0], -1)
+
+
+def pca_subspace(sets: list[np.ndarray], root: int, dims: int | None) -> Subspace:
+    """PCA of root-relative poses of an activity-specific motion set.
+
+    sets : list of (N_k, M, 3) marker arrays (metres); root : the pelvis column; dims : P or None (all).
+    If the set supports fewer than P dimensions, says so in ``note`` and uses what it supports.
+    """
+    data = np.concatenate([_relative(s, root) for s in sets], axis=0)
+    mean = data.mean(axis=0)
+    D = data.shape[1]
+    if dims is None:
+        return Subspace(mean, np.eye(D), 1.0)
+    _, sv, vt = np.linalg.svd(data - mean, full_matrices=False)
+    rank = int(np.sum(sv > sv[0] * 1e-9)) if sv.size else 0
+    note = None
+    P = dims
+    if rank < dims:
+        note = f"the PCA set ({data.shape[0]} poses) supports only {rank} dimensions; using {rank} instead of {dims}"
+        P = rank
+    if P < 1:
+        raise EstimationError("the PCA set has no variation")
+    var = sv ** 2
+    return Subspace(mean, vt[:P].T, float(var[:P].sum() / max(var.sum(), 1e-300)), note)
+
+
+def bone_lengths(markers: np.ndarray, names: tuple[str, ...]) -> dict[tuple[int, int], float]:
+    """The prior's length L of each limb (marker pair), metres: the mean over its clip."""
+    idx = {n: i for i, n in enumerate(names)}
+    out = {}
+    for limb in LIMBS:
+        if limb.start in idx and limb.end in idx:
+            a, b = idx[limb.start], idx[limb.end]
+            out[(a, b)] = float(np.linalg.norm(markers[:, a] - markers[:, b], axis=-1).mean())
+    return out
+
+
+def solve_skeleton_markers(
+    xm: np.ndarray,
+    prior: np.ndarray,
+    view: tuple[float, float],
+    names: tuple[str, ...],
+    lengths: dict[tuple[int, int], float],
+    subspace: Subspace,
+    weights: SkeletonWeights = SKELETON_WEIGHTS,
+) -> np.ndarray:
+    """The level-3 markers, in closed form.
+
+    Parameters
+    ----------
+    xm : (F, M, 2) float, metres: the modified pose x^m (orthographic image plane of ``view``)
+    prior : (F, M, 3) float, metres: the time-aligned prior X̃ (its own world)
+    view : (azimuth, elevation) degrees, the orthographic view R₂ₓ₃
+    names : (M,) marker names (must include the pelvis)
+    lengths : {(a, b): L} limb lengths, metres
+    subspace : the PCA subspace of root-relative poses (3M dimensions)
+
+    Returns
+    -------
+    (F, M, 3) float, metres.
+    """
+    F, M = prior.shape[:2]
+    root = names.index("pelvis")
+    R2 = view_rotation(*view)[:2]
+    pel = prior[:, root]  # (F, 3)
+    rel_prior = prior - pel[:, None]
+    pairs = list(lengths)
+    nb = len(pairs)
+    rows = 2 * M + 3 * M + nb
+    A = np.zeros((F, rows, 3 * M))
+    b = np.zeros((F, rows))
+    for j in range(M):
+        A[:, 2 * j:2 * j + 2, 3 * j:3 * j + 3] = weights.input * R2
+    b[:, :2 * M] = weights.input * (xm - (pel @ R2.T)[:, None]).reshape(F, -1)
+    o = 2 * M
+    A[:, o:o + 3 * M, :] = weights.prior * np.eye(3 * M)
+    b[:, o:o + 3 * M] = weights.prior * rel_prior.reshape(F, -1)
+    o += 3 * M
+    for k, (a, c) in enumerate(pairs):
+        L = lengths[(a, c)]
+        d = prior[:, a] - prior[:, c]  # (F, 3)
+        s = weights.bone / (2 * max(L, 1e-6))
+        A[:, o + k, 3 * a:3 * a + 3] = s * 2 * d
+        A[:, o + k, 3 * c:3 * c + 3] = -s * 2 * d
+        b[:, o + k] = s * (L ** 2 + (d * d).sum(-1))
+    V, mu = subspace.basis, subspace.mean
+    AV = A @ V  # (F, rows, P)
+    rhs = b - A @ mu
+    lhs = np.einsum("frp,frq->fpq", AV, AV)
+    coef = np.linalg.solve(lhs, np.einsum("frp,fr->fp", AV, rhs)[..., None])[..., 0]
+    X = (mu + coef @ V.T).reshape(F, M, 3) + pel[:, None]
+    return X
+
+
+def sample_motion(motion: Motion, times: np.ndarray, fps: float) -> Motion:
+    """The motion at fractional frames (root linear, rotations by normalised quaternion blending)."""
+    n = motion.n_frames
+    t = np.clip(np.asarray(times, float), 0, n - 1)
+    lo = np.floor(t).astype(int)
+    hi = np.minimum(lo + 1, n - 1)
+    w = t - lo
+    root = (1 - w)[:, None] * motion.root_translation[lo] + w[:, None] * motion.root_translation[hi]
+    J = motion.skeleton.n_joints
+    q0 = Rotation.from_matrix(motion.rotations[lo].reshape(-1, 3, 3)).as_quat().reshape(-1, J, 4)
+    q1 = Rotation.from_matrix(motion.rotations[hi].reshape(-1, 3, 3)).as_quat().reshape(-1, J, 4)
+    q1 = np.where((q0 * q1).sum(-1, keepdims=True) < 0, -q1, q1)
+    q = (1 - w)[:, None, None] * q0 + w[:, None, None] * q1
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    rot = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(-1, J, 3, 3)
+    jt = None
+    if motion.joint_translations is not None:
+        jt = (1 - w)[:, None, None] * motion.joint_translations[lo] + w[:, None, None] * motion.joint_translations[hi]
+    return Motion(fps, motion.skeleton, root, rot, jt)
+
+
+def _next_markers(parents: np.ndarray, marker_joints: dict[int, int]) -> dict[int, list[int]]:
+    """For each marker joint, the marker joints below it with no other marker joint between."""
+    out: dict[int, list[int]] = {j: [] for j in marker_joints}
+    for j in marker_joints:
+        p = int(parents[j])
+        while p >= 0 and p not in marker_joints:
+            p = int(parents[p])
+        if p >= 0:
+            out[p].append(j)
+    return out
+
+
+def _align(v: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """(F, 3, 3) rotations taking the directions v (F, K, 3) onto u (F, K, 3): least rotation when
+    K = 1, else the Kabsch rotation of the unit directions."""
+    v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+    u = u / np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-12)
+    F, K = v.shape[:2]
+    if K == 1:
+        a, b = v[:, 0], u[:, 0]
+        axis = np.cross(a, b)
+        s = np.linalg.norm(axis, axis=-1)
+        c = (a * b).sum(-1)
+        ang = np.arctan2(s, c)
+        axis = np.where(s[:, None] > 1e-12, axis / np.maximum(s, 1e-12)[:, None], 0.0)
+        return Rotation.from_rotvec(axis * ang[:, None]).as_matrix()
+    H = np.einsum("fka,fkb->fab", v, u)
+    U, _, Vt = np.linalg.svd(H)
+    d = np.sign(np.linalg.det(np.einsum("fba,fcb->fac", Vt, U)))
+    D = np.zeros((F, 3, 3))
+    D[:, 0, 0] = D[:, 1, 1] = 1.0
+    D[:, 2, 2] = d
+    return np.einsum("fba,fbc,fdc->fad", Vt, D, U)
+
+
+def markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, ...], markers: np.ndarray) -> Motion:
+    """Joint rotations on the prior's hierarchy that carry its joints onto the solved markers.
+
+    Parameters
+    ----------
+    base : the prior at the drawn frames (:func:`sample_motion`): it gives the root's path, the twist
+        about each bone and every joint without a marker
+    profile : which joint carries each marker; names : (M,) the columns of ``markers``
+    markers : (F, M, 3) float, metres, in the prior's world
+    """
+    skel = base.skeleton
+    joint_of = {profile.joint_of(m): k for k, m in enumerate(names) if m in profile.markers}
+    nxt = _next_markers(skel.parents, joint_of)
+    rot = base.rotations.copy()
+    for j in sorted(joint_of):
+        kids = nxt[j]
+        if not kids:
+            continue
+        pos, ori = forward_kinematics(skel, base.root_translation, rot, base.joint_translations)
+        v = np.stack([pos[:, c] - pos[:, j] for c in kids], axis=1)
+        u = np.stack([markers[:, joint_of[c]] - markers[:, joint_of[j]] for c in kids], axis=1)
+        Q = _align(v, u)  # world-frame turn at joint j
+        p = skel.parents[j]
+        if p < 0:
+            rot[:, j] = Q @ rot[:, j]
+        else:
+            G = ori[:, p]
+            rot[:, j] = np.einsum("fba,fbc,fcd,fde->fae", G, Q, G, rot[:, j])
+    return Motion(base.fps, skel, base.root_translation, rot, base.joint_translations)
+
+
+@dataclass(frozen=True, eq=False)
+class SkeletonResult:
+    """motion : the level-3 skeleton (prior's hierarchy, drawing's frame rate, camera's world).
+    markers : (F, M, 3) its marker positions (forward kinematics), camera's world.
+    solved : (F, M, 3) the closed-form markers, camera's world. subspace : the PCA subspace used."""
+
+    motion: Motion
+    markers: np.ndarray
+    solved: np.ndarray
+    subspace: Subspace
+
+
+def place(motion: Motion, yaw_deg: float, centre: np.ndarray, offsets: np.ndarray) -> Motion:
+    """A motion turned by ``yaw`` about the vertical through ``centre`` and moved by per-frame ``offsets`` (F, 3)."""
+    R = rotation_y(np.radians(yaw_deg))
+    root = (motion.root_translation - centre) @ R.T + centre + offsets
+    rot = motion.rotations.copy()
+    rot[:, 0] = R @ rot[:, 0]
+    return Motion(motion.fps, motion.skeleton, root, rot, motion.joint_translations)
