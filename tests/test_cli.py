@@ -88,6 +88,7 @@ def test_demo_runs(tmp_path):
     assert [s["step"] for s in summary["steps"]] == ["prior", "drawing", "synth", "align", "solve"]
     assert summary["steps"][4]["reprojection_max_px"] <= 0.01
     assert (out / "solve" / "proxy.glb").stat().st_size > 1000 and (out / "solve" / "proxy.usda").exists()
+    assert (out / "solve" / "skeleton.bvh").exists() and (out / "solve" / "skeleton.glb").exists()
     assert summary["steps"][3]["view_error_deg"] < 15
     assert summary["steps"][2]["max_marker_difference_px"] <= 0.0005 + 1e-9  # drawing.json keeps 3 decimals
     assert (out / "synth" / "drawing.json").exists()

@@ -79,13 +79,13 @@ def run_demo(output: Path, console, progress: Callable) -> dict:
         summary["steps"].append({"step": "align", "view_found": list(rel), "view_error_deg": view_err,
                                  "mirrored": al.mirrored, "warp_cost": al.warp.cost, "reprojection_rms_px": al.rms_px})
 
-        # 5. levels 1 and 2 under the sample's camera: attachment points and collision volumes,
-        #    exported for 3D tools (glTF, USD)
+        # 5. all three levels under the sample's camera: attachment points, collision volumes and the
+        #    skeleton, exported for 3D tools (glTF, USD, BVH)
         from .tasks import run_solve
 
         solve_dir = tmp / "solve"
         result, written, _ = run_solve(sample / "drawing.json", sample / "prior_walk_06_01.bvh", solve_dir,
-                                       camera_path=sample / "camera.json")
+                                       camera_path=sample / "camera.json", levels=("points", "volumes", "skeleton"))
         err = result.reprojection_px
         P = result.proxy.points
         cols = [truth["markers"].index(m) for m in result.proxy.markers]
@@ -96,12 +96,14 @@ def run_demo(output: Path, console, progress: Callable) -> dict:
                       f"{depth_err:.3f} m (the registered prior's own: {prior_depth_err:.3f} m; its figure is "
                       f"{prior['head_height_m']:.2f} m tall at the head, the drawn one smaller); "
                       f"{len(result.proxy.volumes)} collision volumes ({srcs.count('scan')} radii scanned from the "
-                      f"line art); written to solve/ ({', '.join(p.name for p in written)})")
+                      f"line art); a skeleton of {int((~result.skeleton.motion.skeleton.end_sites).sum())} joints on the prior's rig; "
+                      f"written to solve/ ({', '.join(p.name for p in written)})")
         summary["steps"].append({"step": "solve", "reprojection_max_px": float(np.nanmax(err)),
                                  "depth_error_m": depth_err, "prior_depth_error_m": prior_depth_err,
                                  "volumes": len(result.proxy.volumes), "warnings": len(result.warnings)})
 
         atomic_write_json(tmp / "summary.json", summary)
     console.print(f"wrote {output}/: summary.json, synth/ (drawing.json, camera.json, truth.json, frames/), "
-                  "align/ (camera.json, alignment.json), solve/ (proxy.json, proxy.glb, proxy.usda, report.json, ...)")
+                  "align/ (camera.json, alignment.json), solve/ (proxy.json, proxy.glb, proxy.usda, skeleton.bvh, skeleton.glb, "
+                  "report.json, ...)")
     return summary
