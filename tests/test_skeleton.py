@@ -49,6 +49,10 @@ def test_truth_as_prior_reproduces_the_markers(scene, truth_clip):
           f"(at {al.markers[np.unravel_index(e.argmax(), e.shape)[1]]})")
     # the 20-dimensional subspace and x^m's orthographic angles (of a perspective drawing) cost a little
     assert rms < 0.01 and np.median(e) < 0.005
+    # the joint angles carry the prior's rig onto the solved markers
+    gap = np.linalg.norm(res.skeleton.markers - res.skeleton.solved, axis=-1)
+    print(f"skeleton joints vs solved markers: max {gap.max() * 100:.2f} cm")
+    assert gap.max() < 0.01
 
 
 def test_bone_lengths_fixed(scene, truth_clip):
