@@ -60,11 +60,14 @@ class RegistrationWeights:
 
     The slide δ_i (metres along the prior's own root path) enters as ``slide_smoothness`` × its second
     difference and ``slide_size`` × its value, both in pixels per metre, beside reprojection in pixels.
+    The prior's scale s (about its centre on the floor) enters as ``scale_prior`` × log s.
     """
 
     slide_smoothness: float = 300.0
     slide_size: float = 2.0
     yaw_starts: int = 8  # initial yaw angles tried, evenly spaced
+    fit_scale: bool = True  # let the prior change size (its feet on the floor make size observable)
+    scale_prior: float = 20.0  # pixels per unit of log scale: a weak pull towards the prior's own size
     loss: str = "soft_l1"  # robust loss of the full solve: a few badly matched poses do not drag the rest
     loss_scale: float = 10.0  # pixels: residuals beyond this count less than quadratically
 

@@ -93,8 +93,8 @@ def run_demo(output: Path, console, progress: Callable) -> dict:
         prior_depth_err = float(np.mean(np.abs(result.proxy.camera.depth(result.alignment.prior_points) - truth["depth"][:, cols])))
         srcs = [s for v in result.proxy.volumes for s in v.source]
         console.print(f"5. proxies: attachment points reproject within {np.nanmax(err):.4f} px; depth error "
-                      f"{depth_err:.3f} m (the registered prior's own: {prior_depth_err:.3f} m; its figure is "
-                      f"{prior['head_height_m']:.2f} m tall at the head, the drawn one smaller); "
+                      f"{depth_err:.3f} m (the registered prior's own: {prior_depth_err:.3f} m; the prior's actor, "
+                      f"{prior['head_height_m']:.2f} m to the head, registered at {result.alignment.registration.scale:.2f}x); "
                       f"{len(result.proxy.volumes)} collision volumes ({srcs.count('scan')} radii scanned from the "
                       f"line art); a skeleton of {int((~result.skeleton.motion.skeleton.end_sites).sum())} joints on the prior's rig; "
                       f"written to solve/ ({', '.join(p.name for p in written)})")

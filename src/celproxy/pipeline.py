@@ -342,9 +342,9 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
     if alignment.registration is not None:
         reg = alignment.registration
         offsets = reg.frame_offsets(times)
-        motion = place(motion, reg.yaw, reg.centre, offsets)
+        motion = place(motion, reg.yaw, reg.centre, offsets, reg.scale)
         R = rotation_y(np.radians(reg.yaw))
-        solved = (solved - reg.centre) @ R.T + reg.centre + offsets[:, None]
+        solved = reg.scale * (solved - reg.centre) @ R.T + reg.centre + offsets[:, None]
     fk = motion.markers(ResolvedProfile(prior_profile.profile, joint_names,
                                         tuple(prior_profile.joint_of(m) for m in joint_names)))
     return SkeletonResult(motion, fk, solved, sub)

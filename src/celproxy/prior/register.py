@@ -68,12 +68,14 @@ class Registration:
     """The prior placed under a known camera.
 
     yaw : degrees about +Y (about the prior's mean root). translation : (3,) metres, y = 0.
+    scale : the prior's size change (about its centre on the floor; 1 when not fitted).
     slide : (F,) metres along the prior's root path. points : (F, M, 3) metres, the registered prior.
     rms_px : RMS reprojection error over visible markers; per_frame_px : (F,) the same per frame.
     """
 
     yaw: float
     translation: np.ndarray
+    scale: float
     slide: np.ndarray
     points: np.ndarray
     rms_px: float
@@ -82,11 +84,11 @@ class Registration:
     path: RootPath
 
     def frame_offsets(self, prior_times: np.ndarray) -> np.ndarray:
-        """(F, 3) metres: what each frame adds after the yaw about ``centre`` (the slide, turned, plus
-        the translation): X' = R_y (X − centre) + centre + offset_i."""
+        """(F, 3) metres: what each frame adds after the scaled yaw about ``centre`` (the slide,
+        turned, plus the translation): X' = s R_y (X − centre) + centre + offset_i."""
         zero = np.zeros((len(prior_times), 1, 3))
         c = self.centre
-        turned = (zero - c) @ rotation_y(np.radians(self.yaw)).T + c
+        turned = self.scale * (zero - c) @ rotation_y(np.radians(self.yaw)).T + c
         return (self.apply(zero, prior_times) - turned)[:, 0]
 
     def apply(self, prior: np.ndarray, prior_times: np.ndarray) -> np.ndarray:
@@ -94,20 +96,26 @@ class Registration:
 
         prior : (F, M, 3) metres, the prior's markers at ``prior_times`` (F,). Returns (F, M, 3).
         """
-        params = np.concatenate([[np.radians(self.yaw), self.translation[0], self.translation[2]], self.slide])
+        params = np.concatenate([[np.radians(self.yaw), self.translation[0], self.translation[2], np.log(self.scale)],
+                                 self.slide])
         return _apply(params, prior, self.centre, self.path, self.path.at_frames(prior_times))
 
 
+N_GLOBAL = 4  # yaw (rad), tx, tz (m), log scale
+
+
 def _apply(params, prior, centre, path, s0):
+    """params: [ψ, tx, tz, log s, δ_0 .. δ_F-1]; prior (F, M, 3) → registered (F, M, 3)."""
     F = prior.shape[0]
-    psi, tx, tz = params[:3]
-    delta = params[3:3 + F]
+    psi, tx, tz, log_s = params[:N_GLOBAL]
+    delta = params[N_GLOBAL:N_GLOBAL + F]
     R = rotation_y(psi)
-    moved = (prior - centre) @ R.T + centre
+    sc = np.exp(log_s)
+    moved = sc * (prior - centre) @ R.T + centre
     shift = path.point(s0 + delta) - path.point(s0)  # (F, 2) along the prior's own path
     off = np.zeros((F, 3))
     off[:, 0], off[:, 2] = shift[:, 0], shift[:, 1]
-    off = off @ R.T + np.array([tx, 0.0, tz])
+    off = sc * off @ R.T + np.array([tx, 0.0, tz])
     return moved + off[:, None, :]
 
 
@@ -131,6 +139,10 @@ def register_prior(
     root : (N, 3) float, metres: the prior clip's root position per clip frame (for the slide)
     prior_times : (F,) float: fractional clip frame of each drawn frame
     slide : also fit the per-frame slide (False: the rigid transform alone)
+
+    With ``weights.fit_scale`` the prior may also change size about its centre on the floor (its feet
+    stay on the ground, which is what makes size and distance tell apart under a known camera): a
+    prior actor taller than the drawn character then stands at the character's distance, not further.
     """
     F, M = drawn.shape[:2]
     vis = ~np.isnan(drawn[..., 0])
@@ -143,13 +155,16 @@ def register_prior(
     centre = prior.reshape(-1, 3).mean(axis=0) * np.array([1.0, 0.0, 1.0])  # on the floor: y = 0
     n_slide = F if slide else 0
 
+    scale_weight = weights.scale_prior if weights.fit_scale else 1e6  # fixed at 1 unless fitted
+
     def residuals(p):
-        full = np.concatenate([p[:3], p[3:] if slide else np.zeros(F)])
+        full = np.concatenate([p[:N_GLOBAL], p[N_GLOBAL:] if slide else np.zeros(F)])
         x = cam.project(_apply(full, prior, centre, path, s0))
         r = np.where(vis[..., None], np.nan_to_num(x - target, nan=1e4), 0.0).ravel()
+        r = np.concatenate([r, [scale_weight * p[3]]])
         if not slide:
             return r
-        d = p[3:]
+        d = p[N_GLOBAL:]
         extra = [weights.slide_size * d]
         if F >= 3:
             extra.append(weights.slide_smoothness * (d[2:] - 2 * d[1:-1] + d[:-2]))
@@ -179,21 +194,22 @@ def register_prior(
         if not T:
             raise EstimationError("registration: no frame has two or more drawn markers apart")
         T = np.mean(T, axis=0)
-        return np.array([psi, T[0], T[2]])
+        return np.array([psi, T[0], T[2], 0.0])
 
     sparsity = None
     if slide:
-        n_res = F * M * 2 + F + max(F - 2, 0)
-        sparsity = lil_matrix((n_res, 3 + F), dtype=int)
-        sparsity[:, :3] = 1
+        G = N_GLOBAL
+        n_res = F * M * 2 + 1 + F + max(F - 2, 0)
+        sparsity = lil_matrix((n_res, G + F), dtype=int)
+        sparsity[:, :G] = 1
         for i in range(F):
-            sparsity[i * M * 2:(i + 1) * M * 2, 3 + i] = 1
-        base = F * M * 2
+            sparsity[i * M * 2:(i + 1) * M * 2, G + i] = 1
+        base = F * M * 2 + 1
         for i in range(F):
-            sparsity[base + i, 3 + i] = 1
+            sparsity[base + i, G + i] = 1
         base += F
         for k in range(F - 2):
-            sparsity[base + k, 3 + k:3 + k + 3] = 1
+            sparsity[base + k, G + k:G + k + 3] = 1
 
     best = None
     for psi0 in np.linspace(-np.pi, np.pi, weights.yaw_starts, endpoint=False):
@@ -208,12 +224,12 @@ def register_prior(
         x = sol.x
     else:
         x = best.x
-    full = np.concatenate([x[:3], x[3:] if slide else np.zeros(F)])
+    full = np.concatenate([x[:N_GLOBAL], x[N_GLOBAL:] if slide else np.zeros(F)])
     pts = _apply(full, prior, centre, path, s0)
     err = np.linalg.norm(cam.project(pts) - drawn, axis=-1)
     per_frame = np.sqrt(np.nanmean(np.where(vis, err, np.nan) ** 2, axis=1))
     rms = float(np.sqrt(np.nanmean(np.where(vis, err, np.nan) ** 2)))
     if not np.isfinite(rms):
         raise EstimationError("registration: the prior could not be placed in front of the camera")
-    return Registration(float(np.degrees(full[0])), np.array([full[1], 0.0, full[2]]), full[3:].copy(), pts, rms,
-                        per_frame, centre, path)
+    return Registration(float(np.degrees(full[0])), np.array([full[1], 0.0, full[2]]), float(np.exp(full[3])),
+                        full[N_GLOBAL:].copy(), pts, rms, per_frame, centre, path)

@@ -240,10 +240,12 @@ class SkeletonResult:
     subspace: Subspace
 
 
-def place(motion: Motion, yaw_deg: float, centre: np.ndarray, offsets: np.ndarray) -> Motion:
-    """A motion turned by ``yaw`` about the vertical through ``centre`` and moved by per-frame ``offsets`` (F, 3)."""
+def place(motion: Motion, yaw_deg: float, centre: np.ndarray, offsets: np.ndarray, scale: float = 1.0) -> Motion:
+    """A motion scaled by ``scale`` and turned by ``yaw`` about the vertical through ``centre``, then
+    moved by per-frame ``offsets`` (F, 3): every joint goes to s R (X − centre) + centre + offset_i."""
     R = rotation_y(np.radians(yaw_deg))
-    root = (motion.root_translation - centre) @ R.T + centre + offsets
+    root = scale * (motion.root_translation - centre) @ R.T + centre + offsets
     rot = motion.rotations.copy()
     rot[:, 0] = R @ rot[:, 0]
-    return Motion(motion.fps, motion.skeleton, root, rot, motion.joint_translations)
+    jt = None if motion.joint_translations is None else motion.joint_translations * scale
+    return Motion(motion.fps, motion.skeleton.scaled(scale), root, rot, jt)
