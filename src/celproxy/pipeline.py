@@ -16,21 +16,20 @@ from .config import (CAMERA_WEIGHTS, POINT_WEIGHTS, REGISTRATION_WEIGHTS, SKELET
                      PointWeights, RegistrationWeights, SkeletonWeights)
 from .core.camera import Camera, view_rotation
 from .core.drawing import DrawnSequence
-from .errors import InputError
-from .prior.descriptor import retarget_upper_body
-from .proxies.model import Proxy
-from .proxies.points import solve_attachment_points
-from .proxies.scan import scan_limbs
-from .proxies.volumes import solve_volumes
-from .proxies.skeleton import SkeletonResult, bone_lengths, markers_to_motion, pca_subspace, place, sample_motion, \
-    solve_skeleton_markers
-from .core.markers import ResolvedProfile, mirror_name
+from .core.markers import LIMBS, ResolvedProfile, mirror_name
 from .core.motion import Motion
 from .core.rotations import rotation_y
-from .core.markers import LIMBS
+from .errors import InputError
+from .prior.descriptor import retarget_upper_body
 from .prior.register import Registration, register_prior
 from .prior.timewarp import TimeWarp, time_warp
 from .prior.view import ViewEstimate, mirror_permutation, search_view
+from .proxies.model import Proxy
+from .proxies.points import solve_attachment_points
+from .proxies.scan import scan_limbs
+from .proxies.skeleton import (SkeletonResult, bone_lengths, markers_to_motion, pca_subspace, place, sample_motion,
+                               solve_skeleton_markers)
+from .proxies.volumes import solve_volumes
 
 __all__ = ["PriorAlignment", "common_markers", "sample_prior", "refine_times", "align_prior", "LEVELS",
            "SolveResult", "solve_proxy", "solve_skeleton"]
