@@ -184,3 +184,24 @@ def test_installed_entry_point(tmp_path):
     p.write_text("[1, 2")
     r = subprocess.run([exe, "info", str(p)], capture_output=True, text=True)
     assert r.returncode == 2 and r.stdout == "" and r.stderr.count("\n") == 1 and "malformed JSON" in r.stderr
+
+
+def test_import_cli_coco_options(tmp_path):
+    names = ["nose", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
+             "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle"]
+    kps = []
+    for k in range(len(names)):
+        kps += [10.0 + 5 * k, 20.0 + 3 * k, 1 if names[k] == "left_wrist" else 2]
+    doc = {"images": [{"id": 1, "file_name": "f1.png", "width": 200, "height": 150}],
+           "annotations": [{"id": 1, "image_id": 1, "category_id": 1, "keypoints": kps, "num_keypoints": len(names)}],
+           "categories": [{"id": 1, "name": "person", "keypoints": names, "skeleton": []}]}
+    src = tmp_path / "coco.json"
+    src.write_text(json.dumps(doc))
+    for flag, visible in (("keep", True), ("drop", False)):
+        out = tmp_path / f"d_{flag}.json"
+        r = CliRunner().invoke(main, ["import", "coco", str(src), "-o", str(out), "--occluded", flag])
+        assert r.exit_code == 0, r.output
+        d = json.loads(out.read_text())
+        assert (d["frames"][0]["points"].get("l_wrist") is not None) is visible
+    r = CliRunner().invoke(main, ["import", "coco", str(src), "-o", str(tmp_path / "x.json"), "--merge-distance", "0.3"])
+    assert r.exit_code == 2 and "--merge-distance: for openpose only" in r.output

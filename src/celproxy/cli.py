@@ -106,21 +106,27 @@ def info(file: Path, as_json: bool, markers_map: Path | None) -> None:
 @click.option("--layout", type=click.Choice(["auto", "body25", "body25b", "coco18"]), default="auto", show_default=True, help="OpenPose keypoint layout.")
 @click.option("--min-confidence", type=float, help="OpenPose: keypoints below this confidence are not visible.")
 @click.option("--images-dir", type=click.Path(path_type=Path), help="OpenPose: folder of the frames' images.")
+@click.option("--merge-distance", type=float, help="OpenPose: merge a second detection within this fraction of the person's size.")
+@click.option("--occluded", type=click.Choice(["keep", "drop"]), help="COCO: keep or drop keypoints labelled occluded (v=1).")
+@click.option("--category", help="COCO: the keypoint category (name or id) when the file has several.")
 def import_(fmt: str, src: Path, output: Path, fps: float | None, image_size, layout: str,
-            min_confidence: float | None, images_dir: Path | None) -> None:
+            min_confidence: float | None, images_dir: Path | None, merge_distance: float | None,
+            occluded: str | None, category: str | None) -> None:
     """Turn annotations from another tool into a celproxy drawing (FORMAT: coco, openpose, charactergan, animated-drawings)."""
     from .io.drawing_json import write_drawing
     from .io.importers import IMPORTERS
 
     opts: dict[str, Any] = {"fps": fps, "image_size": tuple(image_size) if image_size else None}
-    if fmt == "openpose":
-        opts["layout"] = layout
-        if min_confidence is not None:
-            opts["min_confidence"] = min_confidence
-        if images_dir is not None:
-            opts["images_dir"] = images_dir
-    elif min_confidence is not None or images_dir is not None or layout != "auto":
-        raise InputError("--layout, --min-confidence and --images-dir apply to openpose only", field=fmt)
+    openpose_only = {"layout": None if layout == "auto" else layout, "min_confidence": min_confidence,
+                     "images_dir": images_dir, "merge_distance": merge_distance}
+    coco_only = {"occluded": occluded, "category": int(category) if category and category.isdigit() else category}
+    for name, only, given in (("openpose", openpose_only, fmt == "openpose"), ("coco", coco_only, fmt == "coco")):
+        used = {k: v for k, v in only.items() if v is not None}
+        if given:
+            opts.update(used)
+        elif used:
+            flags = ", ".join("--" + k.replace("_", "-") for k in used)
+            raise InputError(f"{flags}: for {name} only", field=fmt)
     res = IMPORTERS[fmt](src, **opts)
     write_drawing(res.sequence, output)
     seq = res.sequence
