@@ -219,7 +219,8 @@ def align(drawing: Path, prior_path: Path, view, camera_path, focal, band, prior
 
 @main.command()
 @click.argument("drawing", type=click.Path(path_type=Path))
-@click.option("--prior", "prior_path", type=click.Path(path_type=Path), required=True, help="The motion-capture prior (BVH).")
+@click.option("--prior", "prior_path", type=click.Path(path_type=Path), required=True,
+              help="The motion-capture prior (BVH), or a folder of BVH clips to choose it from (see find-prior).")
 @click.option("--camera", "camera_path", type=click.Path(path_type=Path), help="A known camera (celproxy.camera); else it is estimated.")
 @click.option("--view", nargs=2, type=float, metavar="AZ EL", help="The artist's view relative to the character (degrees); searched when not given.")
 @click.option("--levels", default="points,volumes", show_default=True, help="Comma-separated: points, volumes, skeleton.")
@@ -251,6 +252,38 @@ def solve(drawing: Path, prior_path: Path, camera_path, view, levels: str, point
     for line in lines:
         out.print(line)
     out.print(f"wrote {output}/: " + ", ".join(p.name for p in written))
+
+
+@main.command("find-prior")
+@click.argument("drawing", type=click.Path(path_type=Path))
+@click.argument("library", type=click.Path(path_type=Path))
+@click.option("--top", type=int, default=5, show_default=True, help="How many clips to list.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+@click.option("--rebuild-index", is_flag=True, help="Read every BVH file again (and rewrite the index).")
+def find_prior(drawing: Path, library: Path, top: int, as_json: bool, rebuild_index: bool) -> None:
+    """Search a folder of BVH clips for the segments that best match a drawn sequence.
+
+    Subsequence DTW over the drawing's normalised 2D pose, searched over views (and mirrored labels),
+    with lower bounds rejecting most candidates cheaply; the library's index (pose data per clip) is
+    cached beside it (LIBRARY/.celproxy-index) and rebuilt for files that change.
+    """
+    from .tasks import run_find_prior
+
+    lib, res = run_find_prior(drawing, library, top=top, rebuild=rebuild_index)
+    if as_json:
+        out.print_json(json.dumps({"library": str(lib.root), "index": str(lib.cache_dir) if lib.cache_dir else None,
+                                   **res.to_dict(), "library_notes": list(lib.notes)}))
+        return
+    table = Table(title=f"best matches in {lib.root} ({len(lib.clips)} clips)")
+    for col in ("rank", "clip", "frames", "azimuth", "elevation", "mirrored", "cost"):
+        table.add_column(col, overflow="fold")
+    for m in res.matches:
+        az = "?" if m.azimuth is None else f"{m.azimuth:.0f}°"
+        table.add_row(str(m.rank), m.clip, f"{m.start_frame}-{m.end_frame}", az, f"{m.elevation:.0f}°",
+                      "yes" if m.mirrored else "", f"{m.cost:.4f}")
+    out.print(table)
+    for n in list(lib.notes) + list(res.notes):
+        out.print(f"  note: {n}")
 
 
 def _print_alignment(al, rel) -> None:

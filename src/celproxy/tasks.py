@@ -13,7 +13,8 @@ from .io.mocap import read_clip
 from .pipeline import align_prior
 from .synth import facing_yaw
 
-__all__ = ["parse_range", "parse_weights", "run_align", "load_images", "run_solve", "summary_lines"]
+__all__ = ["parse_range", "parse_weights", "run_align", "load_images", "run_solve", "summary_lines", "run_find_prior",
+           "choose_prior"]
 
 
 def parse_range(text: str | None) -> tuple[int, int | None]:
@@ -143,6 +144,11 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
     bad = [lv for lv in levels if lv not in LEVELS]
     if bad or not levels:
         raise InputError(f"unknown level(s) {', '.join(bad) or '(none)'}; expected points, volumes or skeleton", field="levels")
+    chosen = None
+    if Path(prior_path).is_dir():
+        if prior_range is not None:
+            raise InputError("--prior-range needs a single clip, not a library folder", field="prior-range")
+        prior_path, prior_range, chosen = choose_prior(drawing_path, prior_path)
     if "volumes" in levels and "points" not in levels:
         levels = ("points",) + tuple(levels)  # the volumes' axes are the attachment points
     drawing = read_drawing(drawing_path)
@@ -172,9 +178,13 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
     view_d = view_to_dict(al, rel)
     report = report_to_dict(result, view=view_d)
     lines = summary_lines(result, rel)
+    if chosen is not None:
+        report["prior_search"] = chosen
+        lines.insert(0, f"prior chosen from {chosen['library']}: {chosen['clip']} frames {prior_range} "
+                        f"(search cost {chosen['cost']:.4f})")
     written = ["proxy.json", "camera.json", "alignment.json", "report.json", "report.txt"]
     with output_folder(output) as tmp:
-        write_proxy(result.proxy, tmp / "proxy.json", prior_file=clip.name, view=view_d)
+        write_proxy(result.proxy, tmp / "proxy.json", prior_file=clip.name, view=view_d, prior_search=chosen)
         write_camera(result.proxy.camera, tmp / "camera.json")
         write_alignment(al, tmp / "alignment.json", prior_file=clip.name, first_frame=first, relative_view=rel)
         atomic_write_json(tmp / "report.json", report)
@@ -222,3 +232,26 @@ def summary_lines(result, rel) -> list[str]:
                      + ", ".join(f"{k} {src.count(k)}" for k in ("box", "scan", "interpolated", "default") if src.count(k)))
     lines += [f"warning: {w}" for w in result.warnings]
     return lines
+
+
+def run_find_prior(drawing_path: Path, library: Path, *, top: int = 5, rebuild: bool = False):
+    """``celproxy find-prior``: (the library, the ranked :class:`~celproxy.prior.search.SearchResult`)."""
+    from .io.library import load_library
+    from .prior.search import search_library
+
+    if top < 1:
+        raise InputError(f"--top must be at least 1, got {top}", field="top")
+    drawing = read_drawing(drawing_path)
+    lib = load_library(library, rebuild=rebuild)
+    return lib, search_library(drawing, lib.clips, top=top)
+
+
+def choose_prior(drawing_path: Path, library: Path) -> tuple[Path, str, dict]:
+    """The best clip of a library for a drawing: (its path, a --prior-range around the match, the match)."""
+    lib, res = run_find_prior(drawing_path, library, top=1)
+    m = res.best
+    clip = lib.clip(m.clip)
+    pad = max((m.end_frame - m.start_frame) // 4, 1)
+    last = clip.first_frame + clip.n_frames
+    prior_range = f"{max(m.start_frame - pad, clip.first_frame)}:{min(m.end_frame + 1 + pad, last)}"
+    return Path(m.path), prior_range, {"library": str(lib.root), **m.to_dict()}

@@ -22,9 +22,10 @@ def _nullable(a: np.ndarray, decimals: int = 6):
     return [_nullable(x, decimals) for x in a]
 
 
-def proxy_to_dict(proxy, *, prior_file: str, view: dict) -> dict:
-    """``proxy``: a :class:`celproxy.proxies.model.Proxy`."""
-    return {
+def proxy_to_dict(proxy, *, prior_file: str, view: dict, prior_search: dict | None = None) -> dict:
+    """``proxy``: a :class:`celproxy.proxies.model.Proxy`; ``prior_search``: the library match the
+    prior was chosen by, when it was (``solve --prior LIBRARY_DIR``)."""
+    doc = {
         "format": FORMAT,
         "version": 1,
         "markers": list(proxy.markers),
@@ -43,6 +44,9 @@ def proxy_to_dict(proxy, *, prior_file: str, view: dict) -> dict:
         "spheres": [{"at": s.marker, "radius": np.round(s.radius, 5).tolist()} for s in proxy.spheres],
         "skeleton": proxy.skeleton,
     }
+    if prior_search is not None:
+        doc["prior_search"] = prior_search
+    return doc
 
 
 def write_proxy(proxy, path: str | os.PathLike, **kw) -> None:
