@@ -83,6 +83,9 @@ try:  # the C extension itself: dtw_ndim.distance_fast re-checks its settings on
 except ImportError:  # pragma: no cover - dtaidistance without its C library
     _dtw_cc = None
 
+from ..config import (LB_CELLS, REFINE_AZIMUTHS, REFINE_ELEVATIONS, REFINE_EXTRA, REFINE_MARGIN,  # settings: config
+                      REFINE_SHIFT, SEARCH_AZIMUTHS, SEARCH_BAND, SEARCH_ELEVATIONS, SEARCH_MAX_RATE,
+                      SEARCH_MIN_BAND, SEARCH_MIN_MARKERS, SEARCH_SCALES, SEGMENT_OVERLAP)
 from ..core.camera import view_rotation
 from ..core.drawing import DrawnSequence
 from ..errors import InputError
@@ -96,32 +99,6 @@ __all__ = [
     "search_views", "search_library",
 ]
 
-#: Coarse view grid: this many azimuths, evenly spaced over the full turn (12: every 30°) ...
-SEARCH_AZIMUTHS: int = 12
-#: ... at these elevations, degrees (positive looks down on the character).
-SEARCH_ELEVATIONS: tuple[float, ...] = (0.0, 20.0)
-#: Sakoe-Chiba band of the search DTW, as a fraction of the drawing's frames (at least 2 frames).
-SEARCH_BAND: float = 0.1
-SEARCH_MIN_BAND: int = 2
-#: Time scales tried: clip seconds per drawn second (1.25: the clip moves 25 % slower than the drawing).
-SEARCH_SCALES: tuple[float, ...] = (0.8, 1.0, 1.25)
-#: The search runs at the drawing's frame rate, but at most this many samples per second.
-SEARCH_MAX_RATE: float = 30.0
-#: A clip is searched when it has at least this many of the drawing's (feature) markers.
-SEARCH_MIN_MARKERS: int = 4
-#: The coarse search keeps this many distinct clips beyond ``top`` for the refinement to re-rank.
-REFINE_EXTRA: int = 3
-#: Refinement offsets around the coarse view, degrees.
-REFINE_AZIMUTHS: tuple[float, ...] = (-10.0, 0.0, 10.0)
-REFINE_ELEVATIONS: tuple[float, ...] = (-10.0, 0.0, 10.0)
-#: The refinement lets the window move by this fraction of its length, or by REFINE_SHIFT seconds
-#: if that is more (half a gait cycle: how far the other labelling's match lies).
-REFINE_MARGIN: float = 0.25
-REFINE_SHIFT: float = 0.6
-#: Two segments of one clip are the same match when they share more than this fraction of the shorter.
-SEGMENT_OVERLAP: float = 0.5
-#: Entries of the distance matrices the lower bounds are computed in at once (float32: 4 bytes each).
-LB_CELLS: int = 16_000_000
 #: Absolute slack on the float32 squared distances, per marker and drawn frame (keeps the bound safe).
 _LB_SLACK: float = 1e-4
 
