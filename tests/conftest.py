@@ -1,5 +1,9 @@
 from __future__ import annotations
 
+import json
+import os
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -25,3 +29,47 @@ def sample_dir() -> Path:
     from celproxy.demo import sample_dir
 
     return sample_dir()
+
+
+def _validator_missing() -> str | None:
+    """Why the Khronos glTF validator cannot run here, or None when it can."""
+    if shutil.which("node") is None:
+        return "node is not on PATH"
+    if not (ROOT / "node_modules" / "gltf-validator" / "package.json").exists():
+        return "node_modules/gltf-validator is missing (run `npm ci` in the repository root)"
+    return None
+
+
+def run_gltf_validator(path: Path) -> dict:
+    """The Khronos validator's summary of a .glb; skips when it is not installed, except under CI,
+    where it fails (CI installs it with `npm ci`)."""
+    why = _validator_missing()
+    if why is not None:
+        if os.environ.get("CI"):
+            pytest.fail(f"the Khronos glTF validator is required in CI: {why}")
+        pytest.skip(f"Khronos glTF validator not available: {why}")
+    script = ROOT / "tests" / "gltf_validate.mjs"
+    res = subprocess.run([shutil.which("node"), str(script), str(path)], capture_output=True, text=True,
+                         timeout=120, cwd=ROOT)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout)
+
+
+@pytest.fixture(scope="session")
+def truth_clip():
+    """CMU 07_03 walk on the CC_Base rig: the ground truth of the project-then-recover tests."""
+    if not MOCAP.exists():
+        pytest.skip("shared motion capture not found")
+    from celproxy.io.mocap import read_clip
+
+    return read_clip(MOCAP / "cmu-cc" / "cmu_07_03_walk.bvh")
+
+
+@pytest.fixture(scope="session")
+def other_walk():
+    """CMU 07_12 brisk walk (another style, the same rig): a prior that is not the truth."""
+    if not MOCAP.exists():
+        pytest.skip("shared motion capture not found")
+    from celproxy.io.mocap import read_clip
+
+    return read_clip(MOCAP / "cmu-cc" / "cmu_07_12_brisk_walk.bvh")

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import os
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from conftest import _validator_missing, run_gltf_validator
 
 if not os.environ.get("CI"):  # CI installs the exporters' dependencies: a missing one fails there
     pytest.importorskip("pygltflib")
@@ -24,8 +23,6 @@ from celproxy.io.gltf import write_proxy_glb  # noqa: E402
 from celproxy.io.usd import write_proxy_usda  # noqa: E402
 from celproxy.proxies.model import Proxy, Sphere, Volume  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-VALIDATE = Path(__file__).with_name("gltf_validate.mjs")
 
 F = 5
 FPS = 24.0
@@ -262,29 +259,10 @@ def test_glb_camera(glb, proxy):
         np.testing.assert_allclose(p, Xc[k] * [1, -1, -1], atol=1e-5)
 
 
-def _validator_missing() -> str | None:
-    """Why the Khronos validator cannot run here, or None when it can."""
-    if shutil.which("node") is None:
-        return "node is not on PATH"
-    if not (ROOT / "node_modules" / "gltf-validator" / "package.json").exists():
-        return "node_modules/gltf-validator is missing (run `npm ci` in the repository root)"
-    return None
-
-
-def _run_validator(path: Path) -> dict:
-    """The validator's summary of ``path``; skips when it is not installed, except under CI, where it fails."""
-    why = _validator_missing()
-    if why is not None:
-        if os.environ.get("CI"):
-            pytest.fail(f"the Khronos glTF validator is required in CI: {why}")
-        pytest.skip(f"Khronos glTF validator not available: {why}")
-    res = subprocess.run([shutil.which("node"), str(VALIDATE), str(path)], capture_output=True, text=True, timeout=120, cwd=ROOT)
-    assert res.returncode == 0, res.stderr
-    return json.loads(res.stdout)
 
 
 def test_glb_khronos_validator(glb_path):
-    report = _run_validator(glb_path)
+    report = run_gltf_validator(glb_path)
     for m in report["messages"]:
         print(f"glTF validator {m['severity']} {m['code']} {m.get('pointer', '')}: {m['message']}")
     assert report["numErrors"] == 0, report["messages"]
@@ -293,7 +271,7 @@ def test_glb_khronos_validator(glb_path):
 def test_glb_khronos_validator_sees_errors(tmp_path, glb_path):
     bad = tmp_path / "bad.glb"
     bad.write_bytes(glb_path.read_bytes()[:200])
-    assert _run_validator(bad)["numErrors"] > 0
+    assert run_gltf_validator(bad)["numErrors"] > 0
 
 
 # ------------------------------------------------------------------------------------------ USD
@@ -441,7 +419,7 @@ def test_static_camera_and_zero_radius(tmp_path, proxy, writer, name):
         _, w = g.track("volume_l_forearm", "weights")
         assert np.isfinite(w).all()
         if _validator_missing() is None or os.environ.get("CI"):
-            assert _run_validator(tmp_path / name)["numErrors"] == 0
+            assert run_gltf_validator(tmp_path / name)["numErrors"] == 0
     else:
         st = Usd.Stage.Open(str(tmp_path / name))
         pts = np.array(UsdGeom.Mesh(st.GetPrimAtPath("/proxy/volumes/l_forearm")).GetPointsAttr().Get(Usd.TimeCode(1)))

@@ -11,7 +11,6 @@ from click.testing import CliRunner
 from celproxy.camera.estimate import estimate_camera
 from celproxy.cli import main
 from celproxy.errors import EstimationError
-from celproxy.io.mocap import read_clip
 from celproxy.pipeline import align_prior
 from celproxy.prior.register import register_prior
 from celproxy.prior.timewarp import time_warp
@@ -21,16 +20,6 @@ from celproxy.synth import SynthOptions, facing_yaw, make_scene
 from conftest import MOCAP
 
 pytestmark = pytest.mark.skipif(not MOCAP.exists(), reason="shared motion capture not found")
-
-
-@pytest.fixture(scope="module")
-def truth_clip():
-    return read_clip(MOCAP / "cmu-cc" / "cmu_07_03_walk.bvh")
-
-
-@pytest.fixture(scope="module")
-def other_walk():
-    return read_clip(MOCAP / "cmu-cc" / "cmu_07_12_brisk_walk.bvh")
 
 
 @pytest.fixture(scope="module", params=[False, True], ids=["static", "tracking"])

@@ -12,23 +12,12 @@ from click.testing import CliRunner
 from celproxy.cli import main
 from celproxy.config import DEFAULT_LIMB_RADII
 from celproxy.core.markers import LIMBS
-from celproxy.io.mocap import read_clip
 from celproxy.pipeline import align_prior, solve_proxy
 from celproxy.synth import SynthOptions, make_scene
 
 from conftest import MOCAP
 
 pytestmark = pytest.mark.skipif(not MOCAP.exists(), reason="shared motion capture not found")
-
-
-@pytest.fixture(scope="module")
-def truth_clip():
-    return read_clip(MOCAP / "cmu-cc" / "cmu_07_03_walk.bvh")
-
-
-@pytest.fixture(scope="module")
-def other_walk():
-    return read_clip(MOCAP / "cmu-cc" / "cmu_07_12_brisk_walk.bvh")
 
 
 @pytest.fixture(scope="module", params=[False, True], ids=["static", "tracking"])

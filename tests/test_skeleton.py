@@ -21,11 +21,6 @@ pytestmark = pytest.mark.skipif(not MOCAP.exists(), reason="shared motion captur
 
 
 @pytest.fixture(scope="module")
-def truth_clip():
-    return read_clip(MOCAP / "cmu-cc" / "cmu_07_03_walk.bvh")
-
-
-@pytest.fixture(scope="module")
 def scene(truth_clip):
     opts = SynthOptions(azimuth=90, elevation=5, duration=2.0, tracking=True, image_size=(640, 480))
     return make_scene(truth_clip.markers(), truth_clip.profile.markers, truth_clip.motion.fps, opts)[0]

@@ -12,14 +12,13 @@ translations.
 
 from __future__ import annotations
 
-import json
 import os
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from conftest import run_gltf_validator
 
 if not os.environ.get("CI"):  # CI installs the exporters' dependencies: a missing one fails there
     pytest.importorskip("pygltflib")
@@ -36,7 +35,6 @@ from celproxy.io.gltf_skin import rest_world_positions, write_skeleton_glb  # no
 
 ROOT = Path(__file__).resolve().parents[1]
 MOCAP = ROOT.parent / "shared" / "data" / "mocap"
-VALIDATE = Path(__file__).with_name("gltf_validate.mjs")
 N_FRAMES = 60
 CLIPS = {
     "cgspeed": "cmu-cgspeed/cmu_12_01_walk.bvh",
@@ -82,25 +80,6 @@ def motion(request) -> Motion:
 # --------------------------------------------------------------------------------------- glTF
 
 
-def _validator_missing() -> str | None:
-    """Why the Khronos validator cannot run here, or None when it can."""
-    if shutil.which("node") is None:
-        return "node is not on PATH"
-    if not (ROOT / "node_modules" / "gltf-validator" / "package.json").exists():
-        return "node_modules/gltf-validator is missing (run `npm ci` in the repository root)"
-    return None
-
-
-def _run_validator(path: Path) -> dict:
-    """The validator's summary of ``path``; skips when it is not installed, except under CI, where it fails."""
-    why = _validator_missing()
-    if why:
-        if os.environ.get("CI"):
-            pytest.fail(f"the Khronos glTF validator is required in CI: {why}")
-        pytest.skip(f"Khronos glTF validator not available: {why}")
-    res = subprocess.run([shutil.which("node"), str(VALIDATE), str(path)], capture_output=True, text=True, timeout=120, cwd=ROOT)
-    assert res.returncode == 0, res.stderr
-    return json.loads(res.stdout)
 
 
 _COMPONENTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
@@ -177,7 +156,7 @@ def glb(motion, tmp_path_factory) -> tuple[Path, _Glb]:
 
 
 def test_glb_khronos_validator(glb):
-    report = _run_validator(glb[0])
+    report = run_gltf_validator(glb[0])
     for m in report["messages"]:
         print(f"glTF validator {m['severity']} {m['code']} {m.get('pointer', '')}: {m['message']}")
     assert report["numErrors"] == 0
