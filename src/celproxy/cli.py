@@ -305,6 +305,24 @@ def _print_alignment(al, rel) -> None:
         out.print(f"  note: {n}")
 
 
+# -------------------------------------------------------------------------------------- evaluate
+
+@main.command()
+@click.option("-o", "--output", type=click.Path(path_type=Path), default=Path("docs"), show_default=True,
+              help="Folder for evaluation.md and figures/ (the repository's docs/).")
+@click.option("--quick", is_flag=True, help="A short run (fewer priors, settings and frame counts; about a minute).")
+@click.option("--data", "data_dir", type=click.Path(path_type=Path), help="The shared data folder (default ../shared/data).")
+def evaluate(output: Path, quick: bool, data_dir: Path | None) -> None:
+    """Measure the proxies on real motion capture and a real drawing (the paper's Section 5, robustness
+    sweeps, speed) and regenerate OUTPUT/evaluation.md with its figures."""
+    from .evaluate import run_evaluation
+
+    res = run_evaluation(output, quick=quick, data_dir=data_dir, progress=lambda line: console.print(line))
+    out.print(f"wrote {res['markdown']} and {len(res['figures'])} figures in {res['seconds']:.0f} s")
+    for line in res.get("failures", []):
+        out.print(f"  note: {line}")
+
+
 # ------------------------------------------------------------------------------------------ demo
 
 @main.command()

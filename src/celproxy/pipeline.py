@@ -38,6 +38,9 @@ __all__ = ["PriorAlignment", "common_markers", "sample_prior", "refine_times", "
 #: span (coarse to fine), each in REFINE_STEPS steps.
 REFINE_SPANS: tuple[float, ...] = (1.5, 0.4)
 REFINE_STEPS: int = 5
+#: A time warp that matches the drawing to less than this fraction of its duration in the prior is
+#: reported (a prior that stands still where the drawing moves).
+DEGENERATE_WARP: float = 0.25
 
 
 @dataclass(frozen=True, eq=False)
@@ -192,8 +195,11 @@ def align_prior(
 
         # estimate; re-time under the perspective cameras; refine the timing with the camera; estimate again
         estimate = fit(times)
-        warp = time_warp(drawn, drawing.fps, _perspective_prior(prior, estimate.camera, times), prior_fps,
-                         band=band, columns=warp.columns)
+        persp = _perspective_prior(prior, estimate.camera, times)
+        if np.isfinite(persp[:, warp.columns]).all():
+            warp = time_warp(drawn, drawing.fps, persp, prior_fps, band=band, columns=warp.columns)
+        else:  # clip frames far from the drawn stretch fall behind the drawn frames' cameras
+            notes.append("re-timing under the estimated cameras skipped: part of the clip projects behind them")
         per_frame = replace(camera_weights, window=0)
         times = refine_times(warp.prior_times, lambda t: fit(t, per_frame).per_frame_px, len(prior))
         estimate = fit(times)
@@ -220,6 +226,11 @@ def align_prior(
     prior2d = sample_prior(prior, times) @ R[:2].T
     xm = retarget_upper_body(prior2d, drawn, names, names)
     final_warp = TimeWarp(np.rint(times).astype(int), times, warp.cost, warp.path, warp.columns)
+    span = (times[-1] - times[0]) / prior_fps
+    drawn_span = (F - 1) / drawing.fps
+    if F > 2 and span < DEGENERATE_WARP * drawn_span:
+        notes.append(f"the time warp matched the {drawn_span:.2f} s drawing to only {span:.2f} s of the prior: "
+                     "the prior's motion may not resemble the drawing's")
     return PriorAlignment(names, final_warp, (float(view[0]), float(view[1])), mirrored, search, cam,
                           camera is None, points, xm, err, registration, estimate, tuple(notes))
 

@@ -1,0 +1,422 @@
+"""Speed: every stage of the chain for 200, 2,000 and 20,000 drawn frames, each beside a baseline
+measured in the same run, and the process's peak memory.
+
+Run:  python -m celproxy.evaluate.speed [--sizes 200 2000 20000] [--data DIR]
+
+The drawing and the prior are those of ``benchmarks/bench_prior.py``: CMU 01_01 (forward jumps, 20
+markers) drawn at 24 fps from azimuth 70°, elevation 10° by a tracking camera, tiled back and forth
+to the frame count; the prior is the first 600 frames of CMU 131_03 (start-hop-stop). Each frame
+count runs in a fresh process, so its peak resident memory (``ru_maxrss``) is its own.
+
+Stages and their baselines (the ones the level issues name):
+
+- DTW (dtaidistance's C) — plain DTW in numpy, cell by cell (as ``bench_prior.py``);
+- camera estimation (one sparse whole-sequence solve) — the same camera solved frame by frame;
+- level 1, attachment points (one sparse stacked system) — the same system solved densely with numpy,
+  marker by marker (``bench_levels.py``; at 200 frames only: its cost grows with the cube of the frames);
+- level 2, collision volumes (vectorised back-projection) — the same back-projection frame by frame
+  and limb by limb in Python;
+- level 3, skeleton (closed form in a 20-dimensional PCA subspace, then joint angles) — exact bone
+  lengths by scipy's least_squares frame by frame, in the full space (``bench_skeleton.py``);
+- export (proxy.json, proxy.glb, proxy.usda, skeleton.bvh, skeleton.glb) — the same arrays written raw
+  with ``numpy.savez`` (the floor of writing the numbers at all).
+
+A baseline whose cost is linear in the frames is measured on at most ``--baseline-frames`` frames (the
+level-3 one, about a second per frame, on a twentieth of that) and scaled to the full count (said so in
+its note). Levels 1–3 and the export use the drawing's true camera
+at every size (the camera estimate is not available at 20,000 frames, see below), so every size does
+the same work.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["STAGES", "measure", "run_speed", "main", "CAMERA_MAX_FRAMES", "LARGE"]
+
+STAGES: tuple[str, ...] = ("DTW", "camera estimation", "level 1", "level 2", "level 3", "export")
+#: The whole-sequence camera solve is run up to this many frames (beyond, its cost leaves the budget).
+CAMERA_MAX_FRAMES: int = 2000
+#: From this many frames on, the costly baselines are skipped.
+LARGE: int = 20000
+DENSE_MAX_FRAMES: int = 200
+MARKERS = 20
+VIEW = (70.0, 10.0)
+FPS = 24.0
+PRIOR_FRAMES = 600
+
+
+def _rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _best(fn, repeats: int):
+    best, out = np.inf, None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def numpy_dtw(a: np.ndarray, b: np.ndarray) -> float:
+    """Plain DTW (symmetric steps) in numpy, row by row and cell by cell: the baseline for dtaidistance."""
+    n, m = len(a), len(b)
+    D = np.full((n + 1, m + 1), np.inf)
+    D[0, 0] = 0.0
+    for i in range(1, n + 1):
+        cost = ((b - a[i - 1]) ** 2).sum(axis=1)
+        row, prev = D[i], D[i - 1]
+        for j in range(1, m + 1):
+            row[j] = cost[j - 1] + min(prev[j], row[j - 1], prev[j - 1])
+    return float(np.sqrt(D[n, m]))
+
+
+def dense_level1(x, cam, prior, markers=None) -> float:
+    """Level 1's weighted system, each marker's block solved densely (normal equations). Seconds."""
+    from ..proxies.points import attachment_system
+
+    F, M = x.shape[:2]
+    A, b = attachment_system(x, cam, prior)
+    A = A.tocsc()
+    t0 = time.perf_counter()
+    for j in range(M if markers is None else markers):
+        cols = slice(4 * F * j, 4 * F * (j + 1))
+        Aj = A[:, cols]
+        rows = np.unique(Aj.nonzero()[0])
+        D = Aj[rows].toarray()
+        np.linalg.solve(D.T @ D, D.T @ b[rows])
+    return time.perf_counter() - t0
+
+
+def loop_level2(points, names, cam, quads) -> None:
+    """Level 2's back-projection of the limb quadrilaterals, frame by frame and limb by limb."""
+    from ..core.markers import LIMBS
+
+    F = points.shape[0]
+    idx = {n: i for i, n in enumerate(names)}
+    for limb in LIMBS:
+        if limb.name not in quads or limb.start not in idx or limb.end not in idx:
+            continue
+        q = quads[limb.name][0]
+        for i in range(F):
+            K, R, t = cam.K[min(i, cam.n_frames - 1)], cam.R[min(i, cam.n_frames - 1)], cam.t[min(i, cam.n_frames - 1)]
+            Kinv = np.linalg.inv(K)
+            za = (R @ points[i, idx[limb.start]] + t)[2]
+            zb = (R @ points[i, idx[limb.end]] + t)[2]
+            P = []
+            for c, z in zip(q[i], (za, zb, zb, za)):
+                ray = Kinv @ np.array([c[0], c[1], 1.0])
+                P.append(R.T @ (ray * z - t))
+            _ = (np.linalg.norm(P[0] - P[3]) / 2, np.linalg.norm(P[1] - P[2]) / 2)
+
+
+def exact_level3(xm, prior, view, names, lengths) -> None:
+    """Level 3's terms with exact bone lengths ‖X₁ − X₂‖ = L, full space, Levenberg–Marquardt per frame."""
+    from scipy.optimize import least_squares
+
+    from ..config import SKELETON_WEIGHTS as w
+    from ..core.camera import view_rotation
+
+    R2 = view_rotation(*view)[:2]
+    F, M = prior.shape[:2]
+    pairs = list(lengths)
+    for i in range(F):
+        def res(x, i=i):
+            X = x.reshape(M, 3)
+            r_in = w.input * (X @ R2.T - xm[i]).ravel()
+            r_pr = w.prior * (X - prior[i]).ravel()
+            r_b = w.bone * np.array([np.linalg.norm(X[a] - X[b]) - lengths[(a, b)] for a, b in pairs])
+            return np.concatenate([r_in, r_pr, r_b])
+
+        least_squares(res, prior[i].ravel(), method="lm")
+
+
+def _tile(markers: np.ndarray, clip_fps: float, F: int) -> np.ndarray:
+    """F frames at :data:`FPS` from a clip played back and forth (continuous at the turns)."""
+    N = markers.shape[0]
+    s = np.arange(F) / FPS * clip_fps
+    period = 2 * (N - 1)
+    ph = np.mod(s, period)
+    ph = np.where(ph > N - 1, period - ph, ph)
+    lo = np.floor(ph).astype(int)
+    hi = np.minimum(lo + 1, N - 1)
+    w = (ph - lo)[:, None, None]
+    return (1 - w) * markers[lo] + w * markers[hi]
+
+
+def _quads(x, names, radius_px: float = 8.0) -> dict:
+    from ..core.markers import LIMBS
+
+    out = {}
+    for limb in LIMBS:
+        if limb.start in names and limb.end in names:
+            a, b = x[:, names.index(limb.start)], x[:, names.index(limb.end)]
+            u = (b - a) / np.maximum(np.linalg.norm(b - a, axis=-1, keepdims=True), 1e-9)
+            p = np.stack([-u[:, 1], u[:, 0]], -1) * radius_px
+            out[limb.name] = (np.stack([a + p, b + p, b - p, a - p], 1), ["box"] * len(x))
+    return out
+
+
+def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
+    """Time every stage for F drawn frames (and its baseline); the process's peak memory after each."""
+    from ..core.camera import view_rotation
+    from ..io.mocap import read_clip
+    from ..pipeline import sample_prior
+    from ..prior.descriptor import retarget_upper_body
+    from ..synth import facing_yaw, synth_camera
+    from .data import SPEED_DRAWING, SPEED_PRIOR
+
+    src = read_clip(Path(data_dir) / "mocap" / SPEED_DRAWING)
+    prior_clip = read_clip(Path(data_dir) / "mocap" / SPEED_PRIOR)
+    names = src.profile.markers[:MARKERS]
+    keep = [src.profile.markers.index(m) for m in names]
+    X = _tile(src.markers()[:, keep], src.motion.fps, F)
+    yaw = facing_yaw(X[0], names)
+    world_az = (VIEW[0] + yaw + 180.0) % 360.0 - 180.0
+    true_cam = synth_camera(X, world_az, VIEW[1], (640, 480), 1.4 * 640, True, 0.12, FPS).frames(F)
+    x = true_cam.project(X)
+    pkeep = [prior_clip.profile.markers.index(m) for m in names]
+    prior = prior_clip.markers()[:PRIOR_FRAMES, pkeep]
+    prior_motion = prior_clip.motion.slice(0, PRIOR_FRAMES)
+    pyaw = facing_yaw(prior[0], names)
+    view = ((VIEW[0] + pyaw + 180.0) % 360.0 - 180.0, VIEW[1])
+    R = view_rotation(*view)
+    row: dict = {"frames": F, "markers": len(names), "rss_start_mb": _rss_mb(), "stages": {}}
+    rep = 3 if F <= 200 and baseline_frames >= 200 else 1  # a quick run (fewer baseline frames) times once
+    n_base = min(F, baseline_frames)
+    scale = F / n_base
+    scaled_note = f"measured on {n_base} frames, x{scale:g}" if n_base < F else ""
+
+    def stage(name, seconds, base_seconds=None, base_name="", note="", **extra):
+        d = {"seconds": seconds, "baseline": base_name, "baseline_seconds": base_seconds, "note": note,
+             "ratio": (base_seconds / seconds) if (base_seconds is not None and seconds) else None,
+             "rss_mb": _rss_mb()}
+        d.update(extra)
+        row["stages"][name] = d
+
+    # --- DTW
+    from ..prior.timewarp import PRIOR_OVERSAMPLING, fill_gaps, normalised_pose, resample, time_warp
+
+    t_dtw, warp = _best(lambda: time_warp(x, FPS, prior @ R[:2].T, prior_clip.motion.fps), rep)
+    fd = normalised_pose(fill_gaps(x)).reshape(F, -1)
+    p, _ = resample(prior @ R[:2].T, prior_clip.motion.fps, FPS * PRIOR_OVERSAMPLING)
+    fp = normalised_pose(p).reshape(len(p), -1)
+    t_np, _ = _best(lambda: numpy_dtw(fd, fp), 1)
+    stage("DTW", t_dtw, t_np, "plain DTW in numpy", f"{F} x {len(fp)} cells")
+    P = sample_prior(prior, warp.prior_times)
+
+    # --- camera estimation
+    from ..camera.estimate import estimate_camera
+
+    if F <= CAMERA_MAX_FRAMES:
+        t_cam, est = _best(lambda: estimate_camera(x, P, (640, 480), view), min(rep, 2))
+        t_ff, _ = _best(lambda: estimate_camera(x[:n_base], P[:n_base], (640, 480), view, whole_sequence=False), 1)
+        stage("camera estimation", t_cam, t_ff * scale, "frame by frame", scaled_note,
+              rms_px=est.rms_px, iterations=est.iterations)
+    else:
+        stage("camera estimation", None, None, "frame by frame",
+              f"not run: the whole-sequence solve grows faster than the frames (see 200 and 2,000); "
+              f"skipped above {CAMERA_MAX_FRAMES} frames")
+
+    # --- level 1 (true camera; a prior 2 cm off the truth, as bench_levels.py)
+    from ..proxies.points import solve_attachment_points
+
+    rng = np.random.default_rng(0)
+    prior3 = X + rng.normal(0, 0.02, X.shape)
+    t1, ap = _best(lambda: solve_attachment_points(x, true_cam, prior3), rep)
+    if F <= DENSE_MAX_FRAMES:
+        stage("level 1", t1, dense_level1(x, true_cam, prior3), "dense numpy, per marker")
+    else:
+        stage("level 1", t1, None, "dense numpy, per marker",
+              f"skipped above {DENSE_MAX_FRAMES} frames (cubic in the frames)")
+
+    # --- level 2
+    from ..proxies.volumes import solve_volumes
+
+    quads = _quads(x, names)
+    t2, vols = _best(lambda: solve_volumes(ap.points, names, true_cam, quads), rep)
+    if F < LARGE:
+        sub = {k: (v[0][:n_base], v[1][:n_base]) for k, v in quads.items()}
+        tb, _ = _best(lambda: loop_level2(ap.points[:n_base], names, true_cam.frames(F), sub), 1)
+        stage("level 2", t2, tb * scale, "Python loop per frame and limb", scaled_note)
+    else:
+        stage("level 2", t2, None, "Python loop per frame and limb", "skipped at 20,000 frames (costly)")
+
+    # --- level 3
+    from ..config import SKELETON_WEIGHTS
+    from ..proxies.skeleton import bone_lengths, markers_to_motion, pca_subspace, sample_motion, solve_skeleton_markers
+
+    xm = retarget_upper_body(P @ R[:2].T, x, names, names)
+    lengths = bone_lengths(prior, names)
+
+    def level3():
+        sub = pca_subspace([prior], names.index("pelvis"), SKELETON_WEIGHTS.pca_dims)
+        Xs = solve_skeleton_markers(xm, P, view, names, lengths, sub)
+        t_mid = time.perf_counter()
+        motion = markers_to_motion(sample_motion(prior_motion, warp.prior_times, FPS), prior_clip.profile, names, Xs)
+        return motion, time.perf_counter() - t_mid
+
+    t3, (motion, t_angles) = _best(level3, min(rep, 2))
+    if F < LARGE:
+        n3 = max(1, min(F, baseline_frames // 20))  # about a second per frame: a few frames, evenly spread, scaled
+        pick = np.unique(np.linspace(0, F - 1, n3).round().astype(int))
+        tb, _ = _best(lambda: exact_level3(xm[pick], P[pick], view, names, lengths), 1)
+        stage("level 3", t3, tb * F / len(pick), "exact bones, least_squares per frame",
+              f"measured on {len(pick)} frames spread over the sequence, x{F / len(pick):g}",
+              joint_angles_s=t_angles)
+    else:
+        stage("level 3", t3, None, "exact bones, least_squares per frame", "skipped at 20,000 frames (costly)",
+              joint_angles_s=t_angles)
+
+    # --- export
+    from ..io.bvh import write_bvh
+    from ..io.gltf import write_proxy_glb
+    from ..io.gltf_skin import write_skeleton_glb
+    from ..io.proxy_json import write_proxy
+    from ..io.usd import write_proxy_usda
+    from ..proxies.model import Proxy
+
+    proxy = Proxy(names, FPS, (640, 480), true_cam, ap.points, ap.filled, warp.prior_frames, *vols, skeleton="skeleton.bvh")
+    files = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        writers = (("proxy.json", lambda p: write_proxy(proxy, p, prior_file="prior.bvh", view={})),
+                   ("proxy.glb", lambda p: write_proxy_glb(proxy, p)),
+                   ("proxy.usda", lambda p: write_proxy_usda(proxy, p)),
+                   ("skeleton.bvh", lambda p: write_bvh(motion, p)),
+                   ("skeleton.glb", lambda p: write_skeleton_glb(motion, p)))
+        for name, fn in writers:
+            t0 = time.perf_counter()
+            fn(tmp / name)
+            files[name] = {"seconds": time.perf_counter() - t0, "mb": (tmp / name).stat().st_size / 1e6}
+        t0 = time.perf_counter()
+        np.savez(tmp / "raw.npz", points=ap.points, radii=np.stack([v.radius for v in vols[0]]), K=true_cam.K,
+                 R=true_cam.R, t=true_cam.t, rot=motion.rotations, root=motion.root_translation)
+        t_raw = time.perf_counter() - t0
+    t_exp = sum(f["seconds"] for f in files.values())
+    stage("export", t_exp, t_raw, "numpy.savez of the same arrays", "", files=files)
+    # a slower format is the "ratio" < 1 here: the baseline is the floor, not a competitor
+    row["rss_end_mb"] = _rss_mb()
+    return row
+
+
+def _one(F: int, data_dir: Path, baseline_frames: int, timeout: float | None) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "row.json"
+        env = dict(os.environ)
+        cmd = [sys.executable, "-m", "celproxy.evaluate.speed", "--one", str(F), "--data", str(data_dir),
+               "--baseline-frames", str(baseline_frames), "--json", str(out)]
+        t0 = time.perf_counter()
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+        except subprocess.TimeoutExpired:
+            return {"frames": F, "error": f"did not finish within {timeout:.0f} s", "stages": {}}
+        if proc.returncode != 0 or not out.exists():
+            tail = (proc.stderr or proc.stdout).strip().splitlines()[-3:]
+            return {"frames": F, "error": f"exit {proc.returncode}: {' | '.join(tail)}", "stages": {}}
+        row = json.loads(out.read_text())
+        row["wall_s"] = time.perf_counter() - t0
+        return row
+
+
+def run_speed(sizes=(200, 2000, 20000), data_dir: Path | None = None, baseline_frames: int = 200,
+              progress=None, timeout: float | None = 480.0) -> list[dict]:
+    """Every frame count in its own process; returns one row per count (``error`` where it failed)."""
+    from .data import default_data_dir
+
+    data_dir = Path(data_dir) if data_dir is not None else default_data_dir()
+    rows = []
+    for F in sizes:
+        if progress:
+            progress(f"speed: {F} frames")
+        rows.append(_one(int(F), data_dir, baseline_frames, timeout))
+    _extrapolate_camera(rows)
+    return rows
+
+
+def _extrapolate_camera(rows: list[dict]) -> None:
+    """Where the camera solve was skipped, an estimate from the growth between the two largest runs."""
+    done = [(r["frames"], r["stages"]["camera estimation"]["seconds"]) for r in rows
+            if r.get("stages", {}).get("camera estimation", {}).get("seconds")]
+    if len(done) < 2:
+        return
+    (f0, t0), (f1, t1) = done[-2], done[-1]
+    k = np.log(t1 / t0) / np.log(f1 / f0)
+    for r in rows:
+        st = r.get("stages", {}).get("camera estimation")
+        if st is not None and st.get("seconds") is None:
+            est = t1 * (r["frames"] / f1) ** k
+            st["extrapolated_s"] = float(est)
+            st["growth_exponent"] = float(k)
+            st["note"] += f"; at the growth seen from {f0} to {f1} frames (time ~ frames^{k:.2f}) it would take ~{est:.0f} s"
+
+
+def _jsonable(o):
+    if isinstance(o, dict):
+        return {str(k): _jsonable(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_jsonable(v) for v in o]
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    return o
+
+
+def ratio_text(r: float) -> str:
+    """baseline / ours as text: ``12.3x``, or ``1/450x`` when the baseline is the faster (a floor)."""
+    return f"{r:.1f}x" if r >= 0.1 else f"1/{1 / r:.0f}x"
+
+
+def format_table(rows: list[dict]) -> list[str]:
+    """Plain-text table: one line per (frames, stage)."""
+    lines = [f"{'frames':>7} {'stage':<18} {'time':>10} {'baseline':>11} {'ratio':>8}  {'peak RSS':>9}  baseline / note"]
+    for r in rows:
+        if r.get("error"):
+            lines.append(f"{r['frames']:7d} failed: {r['error']}")
+            continue
+        for name in STAGES:
+            s = r["stages"].get(name)
+            if s is None:
+                continue
+            t = "-" if s["seconds"] is None else f"{s['seconds'] * 1e3:8.1f}ms"
+            b = "-" if s["baseline_seconds"] is None else f"{s['baseline_seconds'] * 1e3:9.1f}ms"
+            ratio = "-" if s["ratio"] is None else ratio_text(s["ratio"])
+            note = s["baseline"] + (f" ({s['note']})" if s["note"] else "")
+            lines.append(f"{r['frames']:7d} {name:<18} {t:>10} {b:>11} {ratio:>8}  {s['rss_mb']:7.0f}MB  {note}")
+    return lines
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m celproxy.evaluate.speed", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[200, 2000, 20000])
+    ap.add_argument("--data", type=Path, default=None, help="the shared data folder (default ../shared/data)")
+    ap.add_argument("--baseline-frames", type=int, default=200)
+    ap.add_argument("--one", type=int, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--json", type=Path, default=None, help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.one is not None:
+        from .data import default_data_dir
+
+        row = measure(a.one, a.data or default_data_dir(), a.baseline_frames)
+        if a.json:
+            a.json.write_text(json.dumps(_jsonable(row)))
+        else:
+            print("\n".join(format_table([row])))
+        return 0
+    rows = run_speed(a.sizes, a.data, a.baseline_frames, progress=lambda m: print(m, file=sys.stderr))
+    print("\n".join(format_table(rows)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,105 @@
+"""`celproxy evaluate`: the quick run writes every section of docs/evaluation.md and its figures."""
+
+from __future__ import annotations
+
+import re
+import struct
+
+import numpy as np
+import pytest
+
+from celproxy.errors import InputError
+
+from conftest import DATA
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+SECTIONS = (
+    "# Evaluation",
+    "## 1. Depth from the prior (paper Fig. 19)",
+    "## 2. The pose descriptor (paper Fig. 22)",
+    "## 3. Subspace size (paper Fig. 23)",
+    "## 4. Robustness sweeps",
+    "## 5. Real drawings: Watercolor-Man",
+    "## 6. Speed",
+    "## What went wrong on the way",
+)
+
+
+def png_size(data: bytes) -> tuple[int, int]:
+    assert data[:8] == PNG_MAGIC and data[12:16] == b"IHDR"
+    return struct.unpack(">II", data[16:24])
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    if not DATA.exists():
+        pytest.skip(f"shared data not found at {DATA}")
+    pytest.importorskip("matplotlib")
+    from celproxy.evaluate import run_evaluation
+
+    out = tmp_path_factory.mktemp("evaluation")
+    lines: list[str] = []
+    summary = run_evaluation(out, quick=True, progress=lines.append)
+    return out, summary, lines
+
+
+def test_quick_run_writes_every_section_and_figure(quick_run):
+    out, summary, lines = quick_run
+    md = (out / "evaluation.md").read_text(encoding="utf-8")
+    for heading in SECTIONS:
+        assert heading in md, heading
+    links = re.findall(r"!\[[^\]]*\]\((figures/[^)]+\.png)\)", md)
+    assert len(links) >= 10
+    for rel in links:
+        data = (out / rel).read_bytes()
+        w, h = png_size(data)
+        assert 100 < w < 3000 and 100 < h < 3000, rel
+    for name in ("depth_per_frame_side.png", "descriptor.png", "subspace.png", "sweep_noise.png", "sweep_focal.png",
+                 "drawn_overlay.png", "speed.png"):
+        assert f"figures/{name}" in links
+    assert sorted(summary["figures"]) == sorted(str(out / rel) for rel in set(links))
+    assert summary["seconds"] < 120  # quick mode is meant for well under a minute
+    assert not list(out.glob(".evaluation-*"))  # the temporary folder is gone
+    assert any("speed" in line for line in lines)
+
+
+def test_quick_run_measures_what_it_reports(quick_run):
+    out, summary, _ = quick_run
+    md = (out / "evaluation.md").read_text(encoding="utf-8")
+    # the depth study's numbers are finite and the walks' depth errors are decimetres, not metres
+    depth = summary["depth"]["side"]
+    assert depth and all(np.isfinite(v) and v < 1.0 for v in depth.values())
+    assert "*Walk priors best*" in md
+    # every sweep gives a verdict; the real drawing gives its view and reprojection
+    for group in ("noise", "squash", "missing", "hidden", "focal", "twos"):
+        assert group in summary["sweeps"]
+    assert md.count("Quality holds") + md.count("breaks down at") >= 6
+    drawn = summary["drawn"]
+    assert 45 < abs(drawn["view"][0]) < 135  # a profile
+    assert np.isfinite(drawn["reproj_level3_px"])
+    assert "| 200 | level 1 |" in md and "ratio" in md
+
+
+def test_missing_data_is_an_input_error(tmp_path):
+    from celproxy.evaluate import run_evaluation
+
+    with pytest.raises(InputError, match="shared data"):
+        run_evaluation(tmp_path / "out", quick=True, data_dir=tmp_path / "nowhere")
+    (tmp_path / "empty" / "mocap").mkdir(parents=True)
+    with pytest.raises(InputError, match="lacks"):
+        run_evaluation(tmp_path / "out", quick=True, data_dir=tmp_path / "empty")
+    assert not (tmp_path / "out").exists()
+
+
+def test_breakdown_rule():
+    from celproxy.evaluate.report import breakdown
+
+    def r(e1, e3):
+        return {"level1": {"err3d": e1, "rootrel_rms": e1}, "level3": {"rootrel_rms": e3}}
+
+    clean = r(0.10, 0.05)
+    assert breakdown(clean, [(1, r(0.12, 0.06)), (2, r(0.19, 0.06))]) == (None, "")
+    at, why = breakdown(clean, [(1, r(0.12, 0.06)), (2, r(0.21, 0.06)), (3, r(0.5, 0.5))])
+    assert at == 2 and "level-1" in why
+    at, why = breakdown(clean, [(1, {"error": "EstimationError: no"})])
+    assert at == 1 and "failed" in why
