@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from .errors import InputError
 
-__all__ = ["SEARCH_AZIMUTHS", "SEARCH_ELEVATIONS", "SEARCH_BAND", "SEARCH_MIN_BAND", "SEARCH_SCALES",
+__all__ = ["REFINE_SPANS", "REFINE_STEPS", "DEGENERATE_WARP", "SEARCH_AZIMUTHS", "SEARCH_ELEVATIONS", "SEARCH_BAND", "SEARCH_MIN_BAND", "SEARCH_SCALES",
            "SEARCH_MAX_RATE", "SEARCH_MIN_MARKERS", "REFINE_EXTRA", "REFINE_AZIMUTHS", "REFINE_ELEVATIONS",
            "REFINE_MARGIN", "REFINE_SHIFT", "SEGMENT_OVERLAP", "LB_CELLS", "SkeletonWeights", "SKELETON_WEIGHTS", "Tolerances", "TOL", "ScanSettings", "SCAN_SETTINGS", "PointWeights", "POINT_WEIGHTS", "DEFAULT_LIMB_RADII", "CameraWeights", "RegistrationWeights", "CAMERA_WEIGHTS", "REGISTRATION_WEIGHTS",
            "DEFAULT_FOCAL_FACTOR"]
@@ -227,3 +227,15 @@ REFINE_SHIFT: float = 0.6
 SEGMENT_OVERLAP: float = 0.5
 #: Entries of the distance matrices the lower bounds are computed in at once (float32: 4 bytes each).
 LB_CELLS: int = 16_000_000
+
+
+# ----------------------------------------------------------------------------------------------
+# Timing of the prior (celproxy.pipeline)
+
+#: Sub-frame timing refinement: clip frames searched on each side of the DTW's time, one pass per
+#: span (coarse to fine), each in REFINE_STEPS steps.
+REFINE_SPANS: tuple[float, ...] = (1.5, 0.4)
+REFINE_STEPS: int = 5
+#: A time warp that matches the drawing to less than this fraction of its duration in the prior is
+#: reported (a prior that stands still where the drawing moves).
+DEGENERATE_WARP: float = 0.25

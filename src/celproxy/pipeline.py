@@ -12,8 +12,9 @@ from typing import Callable
 import numpy as np
 
 from .camera.estimate import CameraEstimate, estimate_camera
-from .config import (CAMERA_WEIGHTS, POINT_WEIGHTS, REGISTRATION_WEIGHTS, SKELETON_WEIGHTS, CameraWeights,
-                     PointWeights, RegistrationWeights, SkeletonWeights)
+from .config import (CAMERA_WEIGHTS, DEGENERATE_WARP, POINT_WEIGHTS, REFINE_SPANS, REFINE_STEPS,
+                     REGISTRATION_WEIGHTS, SKELETON_WEIGHTS, CameraWeights, PointWeights, RegistrationWeights,
+                     SkeletonWeights)
 from .core.camera import Camera, view_rotation
 from .core.drawing import DrawnSequence
 from .core.markers import LIMBS, ResolvedProfile, mirror_name
@@ -34,13 +35,6 @@ from .proxies.volumes import solve_volumes
 __all__ = ["PriorAlignment", "common_markers", "sample_prior", "refine_times", "align_prior", "LEVELS",
            "SolveResult", "solve_proxy", "solve_skeleton"]
 
-#: Sub-frame timing refinement: clip frames searched on each side of the DTW's time, one pass per
-#: span (coarse to fine), each in REFINE_STEPS steps.
-REFINE_SPANS: tuple[float, ...] = (1.5, 0.4)
-REFINE_STEPS: int = 5
-#: A time warp that matches the drawing to less than this fraction of its duration in the prior is
-#: reported (a prior that stands still where the drawing moves).
-DEGENERATE_WARP: float = 0.25
 
 
 @dataclass(frozen=True, eq=False)
