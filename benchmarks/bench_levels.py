@@ -15,7 +15,8 @@ import numpy as np
 
 from celproxy.core.camera import Camera, intrinsics, look_at
 from celproxy.core.markers import LIMBS, MARKERS
-from celproxy.proxies.points import attachment_system, solve_attachment_points
+from celproxy.evaluate.speed import dense_level1  # the dense baseline, shared with celproxy evaluate
+from celproxy.proxies.points import solve_attachment_points
 from celproxy.proxies.volumes import solve_volumes
 
 NAMES = MARKERS[:20]
@@ -40,21 +41,6 @@ def scene(F: int, rng: np.random.Generator):
     return x, cam, prior, quads
 
 
-def dense_baseline(x, cam, prior) -> float:
-    """The same weighted system, each marker's block solved densely with numpy (normal equations)."""
-    F, M = x.shape[:2]
-    A, b = attachment_system(x, cam, prior)
-    A = A.tocsc()
-    t0 = time.perf_counter()
-    for j in range(M):
-        cols = slice(4 * F * j, 4 * F * (j + 1))
-        Aj = A[:, cols]
-        rows = np.unique(Aj.nonzero()[0])
-        D = Aj[rows].toarray()
-        np.linalg.solve(D.T @ D, D.T @ b[rows])
-    return time.perf_counter() - t0
-
-
 def main() -> None:
     rng = np.random.default_rng(0)
     print(f"{'frames':>7} {'level 1':>10} {'level 2':>10} {'1+2':>10} {'per frame':>12} {'dense numpy':>12} {'speed-up':>9}")
@@ -70,7 +56,7 @@ def main() -> None:
             t2 = time.perf_counter()
             best1, best2 = min(best1, t1 - t0), min(best2, t2 - t1)
         total = best1 + best2
-        dense = dense_baseline(x, cam, prior) if F <= 200 else None
+        dense = dense_level1(x, cam, prior) if F <= 200 else None
         base = base or total / F
         dense_s = f"{dense * 1e3:10.1f}ms" if dense is not None else "   (skipped)"
         speed = f"{dense / best1:8.1f}x" if dense is not None else "        -"

@@ -8,40 +8,18 @@ whole-sequence solve). Timings are the best of several repeats (the machine is s
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
-import numpy as np
 
 from celproxy.camera.estimate import estimate_camera
 from celproxy.core.camera import view_rotation
 from celproxy.io.mocap import read_clip
 from celproxy.pipeline import align_prior, sample_prior
 from celproxy.prior.timewarp import PRIOR_OVERSAMPLING, fill_gaps, normalised_pose, resample, time_warp
+from celproxy.evaluate.speed import best_of, numpy_dtw  # the baselines, shared with celproxy evaluate
 from celproxy.synth import SynthOptions, make_scene
 
 MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
-
-
-def numpy_dtw(a: np.ndarray, b: np.ndarray) -> float:
-    """Plain DTW (symmetric steps) in numpy: the baseline for dtaidistance's C code."""
-    n, m = len(a), len(b)
-    D = np.full((n + 1, m + 1), np.inf)
-    D[0, 0] = 0.0
-    for i in range(1, n + 1):
-        cost = ((b - a[i - 1]) ** 2).sum(axis=1)
-        for j in range(1, m + 1):
-            D[i, j] = cost[j - 1] + min(D[i - 1, j], D[i, j - 1], D[i - 1, j - 1])
-    return float(np.sqrt(D[n, m]))
-
-
-def best_of(fn, repeats=3):
-    times, out = [], None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return min(times), out
 
 
 def main() -> None:

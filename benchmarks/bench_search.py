@@ -26,18 +26,10 @@ import numpy as np
 from celproxy.io.library import load_library
 from celproxy.io.mocap import read_clip
 from celproxy.prior.search import SEARCH_BAND, SEARCH_SCALES, search_library, search_views
+from celproxy.evaluate.speed import best_of
 from celproxy.synth import SynthOptions, make_scene
 
 MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
-
-
-def best_of(fn, repeats=3):
-    times, out = [], None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return min(times), out
 
 
 def turned(clip, yaw_deg: float, name: str):

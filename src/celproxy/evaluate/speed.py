@@ -60,7 +60,8 @@ def _rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _best(fn, repeats: int):
+def best_of(fn, repeats: int = 3):
+    """(the shortest of ``repeats`` timed calls of ``fn``, seconds; its last result)."""
     best, out = np.inf, None
     for _ in range(repeats):
         t = time.perf_counter()
@@ -208,11 +209,11 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     # --- DTW
     from ..prior.timewarp import PRIOR_OVERSAMPLING, fill_gaps, normalised_pose, resample, time_warp
 
-    t_dtw, warp = _best(lambda: time_warp(x, FPS, prior @ R[:2].T, prior_clip.motion.fps), rep)
+    t_dtw, warp = best_of(lambda: time_warp(x, FPS, prior @ R[:2].T, prior_clip.motion.fps), rep)
     fd = normalised_pose(fill_gaps(x)).reshape(F, -1)
     p, _ = resample(prior @ R[:2].T, prior_clip.motion.fps, FPS * PRIOR_OVERSAMPLING)
     fp = normalised_pose(p).reshape(len(p), -1)
-    t_np, _ = _best(lambda: numpy_dtw(fd, fp), 1)
+    t_np, _ = best_of(lambda: numpy_dtw(fd, fp), 1)
     stage("DTW", t_dtw, t_np, "plain DTW in numpy", f"{F} x {len(fp)} cells")
     P = sample_prior(prior, warp.prior_times)
 
@@ -220,8 +221,8 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     from ..camera.estimate import estimate_camera
 
     if F <= CAMERA_MAX_FRAMES:
-        t_cam, est = _best(lambda: estimate_camera(x, P, (640, 480), view), min(rep, 2))
-        t_ff, _ = _best(lambda: estimate_camera(x[:n_base], P[:n_base], (640, 480), view, whole_sequence=False), 1)
+        t_cam, est = best_of(lambda: estimate_camera(x, P, (640, 480), view), min(rep, 2))
+        t_ff, _ = best_of(lambda: estimate_camera(x[:n_base], P[:n_base], (640, 480), view, whole_sequence=False), 1)
         stage("camera estimation", t_cam, t_ff * scale, "frame by frame", scaled_note,
               rms_px=est.rms_px, iterations=est.iterations)
     else:
@@ -234,7 +235,7 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
 
     rng = np.random.default_rng(0)
     prior3 = X + rng.normal(0, 0.02, X.shape)
-    t1, ap = _best(lambda: solve_attachment_points(x, true_cam, prior3), rep)
+    t1, ap = best_of(lambda: solve_attachment_points(x, true_cam, prior3), rep)
     if F <= DENSE_MAX_FRAMES:
         stage("level 1", t1, dense_level1(x, true_cam, prior3), "dense numpy, per marker")
     else:
@@ -245,10 +246,10 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     from ..proxies.volumes import solve_volumes
 
     quads = _quads(x, names)
-    t2, vols = _best(lambda: solve_volumes(ap.points, names, true_cam, quads), rep)
+    t2, vols = best_of(lambda: solve_volumes(ap.points, names, true_cam, quads), rep)
     if F < LARGE:
         sub = {k: (v[0][:n_base], v[1][:n_base]) for k, v in quads.items()}
-        tb, _ = _best(lambda: loop_level2(ap.points[:n_base], names, true_cam.frames(F), sub), 1)
+        tb, _ = best_of(lambda: loop_level2(ap.points[:n_base], names, true_cam.frames(F), sub), 1)
         stage("level 2", t2, tb * scale, "Python loop per frame and limb", scaled_note)
     else:
         stage("level 2", t2, None, "Python loop per frame and limb", "skipped at 20,000 frames (costly)")
@@ -267,11 +268,11 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
         motion = markers_to_motion(sample_motion(prior_motion, warp.prior_times, FPS), prior_clip.profile, names, Xs)
         return motion, time.perf_counter() - t_mid
 
-    t3, (motion, t_angles) = _best(level3, min(rep, 2))
+    t3, (motion, t_angles) = best_of(level3, min(rep, 2))
     if F < LARGE:
         n3 = max(1, min(F, baseline_frames // 20))  # about a second per frame: a few frames, evenly spread, scaled
         pick = np.unique(np.linspace(0, F - 1, n3).round().astype(int))
-        tb, _ = _best(lambda: exact_level3(xm[pick], P[pick], view, names, lengths), 1)
+        tb, _ = best_of(lambda: exact_level3(xm[pick], P[pick], view, names, lengths), 1)
         stage("level 3", t3, tb * F / len(pick), "exact bones, least_squares per frame",
               f"measured on {len(pick)} frames spread over the sequence, x{F / len(pick):g}",
               joint_angles_s=t_angles)
