@@ -6,12 +6,15 @@ import os
 
 import numpy as np
 
+from ..errors import InputError
 from .atomic import atomic_write_json
-from .camera_json import camera_to_dict
+from .camera_json import camera_from_dict, camera_to_dict
+from .jsonfile import check_header, load_json
 
-__all__ = ["FORMAT", "proxy_to_dict", "write_proxy", "report_to_dict"]
+__all__ = ["FORMAT", "proxy_to_dict", "write_proxy", "read_proxy", "proxy_from_dict", "report_to_dict"]
 
 FORMAT = "celproxy.proxy"
+VERSIONS = (1,)
 
 
 def _nullable(a: np.ndarray, decimals: int = 6):
@@ -51,6 +54,85 @@ def proxy_to_dict(proxy, *, prior_file: str, view: dict, prior_search: dict | No
 
 def write_proxy(proxy, path: str | os.PathLike, **kw) -> None:
     atomic_write_json(path, proxy_to_dict(proxy, **kw))
+
+
+def read_proxy(path: str | os.PathLike):
+    """Read and validate a ``proxy.json`` (``celproxy.proxy`` v1) into a :class:`Proxy`."""
+    return proxy_from_dict(load_json(path), source=str(path))
+
+
+def _array(v, shape_tail: tuple[int, ...], F: int, *, source: str, field: str, what: str) -> np.ndarray:
+    """A per-frame nested list (nulls → NaN) as a float array of shape (F, *shape_tail)."""
+    def conv(x, depth):
+        if x is None:
+            return np.full(shape_tail[depth:], np.nan) if depth < len(shape_tail) else np.nan
+        if depth == len(shape_tail):
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                raise InputError(f"expected numbers ({what}), found {x!r}"[:120], source=source, field=field)
+            return float(x)
+        if not isinstance(x, list) or len(x) != shape_tail[depth]:
+            raise InputError(f"expected {what}", source=source, field=field)
+        return [conv(y, depth + 1) for y in x]
+
+    if not isinstance(v, list) or len(v) != F:
+        raise InputError(f"expected one entry per frame ({F}) of {what}", source=source, field=field)
+    out = np.empty((F, *shape_tail))
+    for i, x in enumerate(v):
+        try:
+            out[i] = conv(x, 0)
+        except InputError as exc:
+            raise InputError(exc.message, source=source, frame=i, field=field) from None
+    return out
+
+
+def proxy_from_dict(doc, *, source: str = "<proxy>"):
+    from ..proxies.model import Proxy, Sphere, Volume
+
+    check_header(doc, FORMAT, VERSIONS, source)
+    markers = doc.get("markers")
+    if not isinstance(markers, list) or not markers or not all(isinstance(m, str) for m in markers):
+        raise InputError("expected a non-empty list of marker names", source=source, field="markers")
+    points = doc.get("points")
+    if not isinstance(points, list) or not points:
+        raise InputError("expected frames x markers x 3 points", source=source, field="points")
+    F, M = len(points), len(markers)
+    P = _array(points, (M, 3), F, source=source, field="points", what=f"{M} markers x [x, y, z] (or null)")
+    cam = camera_from_dict(doc.get("cameras"), source=f"{source} (cameras)", n_frames=F).frames(F)
+    size = doc.get("image_size")
+    if not isinstance(size, list) or len(size) != 2 or not all(isinstance(v, int) and v > 0 for v in size):
+        raise InputError(f"expected [width, height] in whole pixels > 0, found {size!r}", source=source, field="image_size")
+    fps = doc.get("fps")
+    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not fps > 0:
+        raise InputError(f"expected a frame rate > 0, found {fps!r}", source=source, field="fps")
+    filled = doc.get("filled")
+    if not (isinstance(filled, list) and len(filled) == F and all(isinstance(r, list) and len(r) == M for r in filled)):
+        raise InputError(f"expected {F} frames x {M} markers of true/false", source=source, field="filled")
+    prior_frames = doc.get("prior_frames", [0] * F)
+    if not isinstance(prior_frames, list) or len(prior_frames) != F:
+        raise InputError(f"expected one prior frame per drawn frame ({F})", source=source, field="prior_frames")
+    volumes = []
+    for j, v in enumerate(doc.get("volumes") or []):
+        fld = f"volumes[{j}]"
+        if not isinstance(v, dict) or not all(k in v for k in ("name", "from", "to", "radius")):
+            raise InputError("expected {name, from, to, radius}", source=source, field=fld)
+        for k in ("from", "to"):
+            if v[k] not in markers:
+                raise InputError(f"{k} marker {v[k]!r} is not one of the file's markers", source=source, field=fld)
+        r = _array(v["radius"], (2,), F, source=source, field=f"{fld}.radius", what="[r1, r2] in metres")
+        volumes.append(Volume(str(v["name"]), v["from"], v["to"], r, tuple(v.get("source") or ["default"] * F)))
+    spheres = []
+    for j, s in enumerate(doc.get("spheres") or []):
+        fld = f"spheres[{j}]"
+        if not isinstance(s, dict) or s.get("at") not in markers:
+            raise InputError("expected {at: a marker of the file, radius}", source=source, field=fld)
+        r = _array(s.get("radius"), (), F, source=source, field=f"{fld}.radius", what="a radius in metres")
+        spheres.append(Sphere(s["at"], r))
+    return Proxy(
+        markers=tuple(markers), fps=float(fps), image_size=(int(size[0]), int(size[1])), camera=cam,
+        points=P, filled=np.asarray(filled, bool), prior_frames=np.asarray(prior_frames, int),
+        volumes=tuple(volumes), spheres=tuple(spheres), skeleton=doc.get("skeleton"),
+        extras={k: doc[k] for k in ("prior", "view", "prior_search") if k in doc},
+    )
 
 
 def report_to_dict(result, *, view: dict) -> dict:
