@@ -323,6 +323,62 @@ def evaluate(output: Path, quick: bool, data_dir: Path | None) -> None:
         out.print(f"  note: {line}")
 
 
+# ------------------------------------------------------------------------------ simulate, composite
+
+def _stage_progress():
+    """A rich progress display for ``(stage, done, total)`` callbacks; use as a context manager."""
+    prog = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                    TimeRemainingColumn(), console=console, transient=True)
+    tasks: dict[str, Any] = {}
+
+    def update(stage: str, done: int, total: int) -> None:
+        if stage not in tasks:
+            tasks[stage] = prog.add_task(stage, total=total)
+        prog.update(tasks[stage], completed=done, total=total)
+
+    return prog, update
+
+
+def _recipe_help() -> str:
+    from .blender.recipes import available
+
+    return "; ".join(f"{k}: {v}" for k, v in available().items())
+
+
+@main.command()
+@click.argument("proxy", type=click.Path(path_type=Path))
+@click.option("--recipe", required=True, help="What to simulate: " + _recipe_help() + ".")
+@click.option("--samples", type=int, default=16, show_default=True, help="Cycles samples per pixel.")
+@click.option("--frames", "frames", metavar="A:B", help="Render only drawn frames A..B-1 (0-based; the bake covers all).")
+@click.option("--no-render", is_flag=True, help="Bake and save the scene only.")
+@click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Output folder (replaced if celproxy wrote it).")
+def simulate(proxy: Path, recipe: str, samples: int, frames, no_render: bool, output: Path) -> None:
+    """A Blender scene driven by the proxies of PROXY (a `celproxy solve` folder or its proxy.json).
+
+    Builds the per-frame camera, the collision volumes (Blender's Collision modifier), the
+    attachment points (empties) and a ground, adds the recipe's elements, bakes, and writes
+    OUTPUT/scene.blend (open it in Blender to tune it), the render passes OUTPUT/render/
+    (beauty PNG, depth EXR, mask PNG per frame; Cycles on the CPU), elements.npz and sim.json.
+    """
+    from .simulate import run_simulate
+
+    sel = None
+    if frames:
+        try:
+            a, b = (int(x) for x in frames.split(":"))
+        except ValueError:
+            raise InputError(f"expected A:B (0-based, B exclusive), got {frames!r}", field="frames") from None
+        sel = list(range(a, b))
+    prog, update = _stage_progress()
+    with prog:
+        res = run_simulate(proxy, recipe, output, samples=samples, render=not no_render, frames=sel, progress=update)
+    for note in res.notes:
+        out.print(note)
+    r = f", render {sum(res.render_s) / len(res.render_s):.2f} s/frame ({len(res.rendered)} frames, {samples} samples)" if res.render_s else ""
+    out.print(f"{res.recipe}: {res.frames} frames; bake {res.bake_s / res.frames:.3f} s/frame{r}")
+    out.print(f"wrote {output}/: scene.blend, sim.json, elements.npz, proxy.json" + (", render/" if res.rendered else ""))
+
+
 # ------------------------------------------------------------------------------------------ demo
 
 @main.command()

@@ -19,10 +19,12 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-__all__ = ["blender_available", "run_bvh_import", "BlenderError"]
+from ..errors import CelproxyError, InputError
+
+__all__ = ["blender_available", "run_bvh_import", "run_simulation_job", "BlenderError"]
 
 
-class BlenderError(RuntimeError):
+class BlenderError(CelproxyError, RuntimeError):
     """The Blender subprocess failed (its exit status and stderr are in the message)."""
 
 
@@ -62,3 +64,57 @@ def run_bvh_import(bvh_path: str | os.PathLike, timeout: float = 300) -> dict[st
         if not out.exists():
             raise BlenderError(f"Blender BVH import of {bvh_path} wrote no JSON; stderr:\n{res.stderr[-4000:]}")
         return json.loads(out.read_text(encoding="utf-8"))
+
+
+#: The simulation job's exit status when the recipe cannot be built for this proxy (it says why).
+RECIPE_FAILED = 3
+#: Lines the simulation job prints to report progress: ``@@celproxy <stage> <done> <total>``.
+PROGRESS_PREFIX = "@@celproxy "
+
+
+def run_simulation_job(job: dict[str, Any], workdir: str | os.PathLike, timeout: float = 3600,
+                       on_progress=None) -> dict[str, Any]:
+    """Run :mod:`celproxy.blender.simulate_job` on ``job`` in a Blender subprocess; return its result.
+
+    ``job`` is written to ``workdir/job.json``; the job writes its outputs into ``job["out"]``.
+    ``on_progress(stage, done, total)`` is called for each progress line the job prints. Raises
+    BlenderError (with the end of Blender's output) when ``bpy`` is missing or the job fails.
+    """
+    if not blender_available():
+        raise BlenderError(f"the bpy module (Blender as a Python module) is not installed for {sys.executable}; "
+                           "install celproxy[blender] (Python 3.11)")
+    workdir = Path(workdir)
+    job_path = workdir / "job.json"
+    job_path.write_text(json.dumps(job, indent=2), encoding="utf-8")
+    cmd = [sys.executable, "-u", "-m", "celproxy.blender.simulate_job", str(job_path)]
+    tail: list[str] = []
+    proc = subprocess.Popen(cmd, cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            errors="replace")
+    import threading
+
+    timer = threading.Timer(timeout, proc.kill)  # a watchdog: Blender may hang without printing
+    timer.start()
+    try:
+        for line in proc.stdout:  # type: ignore[union-attr]
+            if line.startswith(PROGRESS_PREFIX):
+                stage, done, total = line[len(PROGRESS_PREFIX):].split()
+                if on_progress is not None:
+                    on_progress(stage, int(done), int(total))
+            else:
+                tail = (tail + [line])[-60:]
+        rc = proc.wait()
+    finally:
+        timed_out = not timer.is_alive() and proc.returncode is not None and proc.returncode < 0
+        timer.cancel()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    if timed_out:
+        raise BlenderError(f"the Blender simulation timed out after {timeout} s; its output ended:\n{''.join(tail)[-4000:]}")
+    result = Path(job["out"]) / "job_result.json"
+    if rc == RECIPE_FAILED and result.exists():
+        raise InputError(f"recipe {job.get('recipe')!r}: {json.loads(result.read_text(encoding='utf-8'))['error']}",
+                         source=str(job.get("proxy")))
+    if rc != 0 or not result.exists():
+        raise BlenderError(f"the Blender simulation failed (exit status {rc}); its output ended:\n{''.join(tail)[-4000:]}")
+    return json.loads(result.read_text(encoding="utf-8"))

@@ -1,0 +1,270 @@
+"""The annotate server: ``create_app(root, drawing_path, prior=None)`` → an ASGI app (Starlette).
+
+Endpoints (all JSON unless said; errors are ``{"error", "source", "frame", "field"}``):
+
+====================  ===============================================================================
+GET  /                the page
+GET  /static/...      the page's modules, styles and vendored three.js
+GET  /files/PATH      a file inside the served folder (frame images, ``celproxy-out/proxy.glb``)
+GET  /api/session     what is open: drawing, prior, output folder, limbs, keys of the format
+GET  /api/drawing     the drawing document (``celproxy.drawing`` v1)
+PUT  /api/frames      ``{"frames": {"<i>": {"points", "boxes"}}}``: replace frames, validate, save
+POST /api/interpolate ``{"start", "end"}``: fill markers not annotated between frames where set
+POST /api/scan/<i>    the limb quadrilaterals scanned from frame i's image (not saved)
+GET  /api/prior       the prior's markers for the artist's view (``available: false`` and a hint without it)
+GET  /api/view        the stored view ``{azimuth, elevation, source}`` or ``{"view": null}``
+PUT  /api/view        store the view (the sidecar ``<drawing>.view.json``); DELETE removes it
+POST /api/view/auto   the automatic view (``celproxy align``'s search)
+POST /api/solve       start ``celproxy solve`` into ``<drawing folder>/celproxy-out/`` (202; 409 if running)
+GET  /api/solve       the solve's state: idle, running, done, failed
+GET  /api/review      the last solve reprojected: points, errors, volume outlines (``solved: false`` before)
+====================  ===============================================================================
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from pathlib import Path
+
+from starlette.applications import Starlette
+from starlette.requests import Request
+from starlette.responses import FileResponse, JSONResponse
+from starlette.routing import Mount, Route
+from starlette.staticfiles import StaticFiles
+
+from ..core.markers import LIMBS, MARKER_PARENT
+from ..errors import InputError
+from ..io.atomic import atomic_write_json
+from ..io.jsonfile import load_json
+from .document import DrawingStore, check_view, view_sidecar
+from .guard import Guard
+from .paths import OutsideRoot, relative_to_root, resolve_inside
+from .review import prior_payload, review_payload, scan_frame
+from .solver import SolveJob, solve_work
+
+__all__ = ["create_app", "MAX_BODY", "OUTPUT_DIR", "STATIC"]
+
+STATIC = Path(__file__).parent / "static"
+#: the largest request body accepted (bytes); a drawing's frame edit is a few kilobytes
+MAX_BODY = 1 << 20
+#: the solve's output folder, inside the drawing's folder
+OUTPUT_DIR = "celproxy-out"
+
+
+class BadRequest(Exception):
+    def __init__(self, status: int, message: str) -> None:
+        super().__init__(message)
+        self.status = status
+        self.message = message
+
+
+def _no_constants(name: str):
+    raise BadRequest(400, f"{name} is not a number JSON allows")
+
+
+async def _json(request: Request):
+    body = await request.body()
+    if not body:
+        return None
+    try:
+        return json.loads(body, parse_constant=_no_constants)
+    except (ValueError, UnicodeDecodeError) as exc:
+        if isinstance(exc, BadRequest):
+            raise
+        raise BadRequest(400, f"request body is not JSON: {exc}") from None
+
+
+def _error(exc: InputError, status: int = 422) -> JSONResponse:
+    return JSONResponse({"error": str(exc), "message": exc.message, "source": exc.source, "frame": exc.frame,
+                         "field": exc.field}, status_code=status)
+
+
+def create_app(root: Path, drawing_path: Path, prior: Path | None = None, *, fps: float = 24.0,
+               markers: list[str] | None = None, max_body: int = MAX_BODY) -> Guard:
+    """The app over ``drawing_path`` (inside ``root``), with an optional BVH motion ``prior``.
+
+    ``fps`` and ``markers`` apply when ``drawing_path`` does not exist yet: it is created over the
+    images of its folder on the first save. Raises InputError for a bad drawing or folder.
+    """
+    root = Path(root).resolve()
+    drawing_path = Path(drawing_path).absolute()
+    if relative_to_root(root, drawing_path.parent) is None:
+        raise InputError("the drawing must lie inside the served folder", source=str(drawing_path))
+    store = DrawingStore.open(drawing_path, fps=fps, markers=markers)
+    out_dir = drawing_path.parent / OUTPUT_DIR
+    sidecar = view_sidecar(drawing_path)
+    job = SolveJob()
+    prior = None if prior is None else Path(prior).absolute()
+    cache: dict = {}
+    cache_lock = threading.Lock()
+
+    def handle(fn):
+        async def endpoint(request: Request):
+            try:
+                return await fn(request)
+            except InputError as exc:
+                return _error(exc)
+            except OutsideRoot:
+                return JSONResponse({"error": "path refused: only files inside the served folder are served"},
+                                    status_code=403)
+            except BadRequest as exc:
+                return JSONResponse({"error": exc.message}, status_code=exc.status)
+        return endpoint
+
+    async def index(request: Request):
+        return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
+
+    async def files(request: Request):
+        path = resolve_inside(root, request.path_params["path"])
+        if not path.is_file():
+            return JSONResponse({"error": "not found"}, status_code=404)
+        return FileResponse(path, headers={"Cache-Control": "no-cache"})
+
+    async def session(request: Request):
+        return JSONResponse({
+            "drawing": relative_to_root(root, drawing_path),
+            "drawing_exists": store.exists,
+            "folder": root.name,
+            "prior": None if prior is None else prior.name,
+            "output": relative_to_root(root, out_dir),
+            "view_file": relative_to_root(root, sidecar),
+            "parents": MARKER_PARENT,
+            "limbs": [{"name": lb.name, "start": lb.start, "end": lb.end} for lb in LIMBS],
+            "max_body": max_body,
+        })
+
+    async def get_drawing(request: Request):
+        return JSONResponse(store.document(), headers={"Cache-Control": "no-store"})
+
+    def _frames_body(body) -> dict[int, dict]:
+        if not isinstance(body, dict) or not isinstance(body.get("frames"), dict):
+            raise InputError('expected {"frames": {"<index>": {"points": ..., "boxes": ...}}}', source=store.source,
+                             field="frames")
+        out = {}
+        for k, v in body["frames"].items():
+            try:
+                out[int(k)] = v
+            except ValueError:
+                raise InputError(f"frame index {k!r} is not a whole number", source=store.source, field="frames") from None
+        return out
+
+    async def put_frames(request: Request):
+        edits = _frames_body(await _json(request))
+        saved = await _threaded(store.put_frames, edits)
+        return JSONResponse({"frames": {str(i): f for i, f in saved.items()}})
+
+    async def interpolate(request: Request):
+        body = await _json(request)
+        if not isinstance(body, dict):
+            raise InputError('expected {"start": frame, "end": frame}', source=store.source, field="frames")
+        changed = await _threaded(store.interpolate, body.get("start"), body.get("end"))
+        return JSONResponse({"frames": {str(i): f for i, f in changed.items()}})
+
+    async def scan(request: Request):
+        index = int(request.path_params["index"])
+        result = await _threaded(scan_frame, store.document(), drawing_path.parent, index, source=store.source)
+        return JSONResponse(result)
+
+    def _prior() -> dict:
+        with cache_lock:
+            if "prior" not in cache:
+                cache["prior"] = prior_payload(prior)
+            return cache["prior"]
+
+    async def get_prior(request: Request):
+        if prior is None:
+            return JSONResponse({"available": False,
+                                 "message": "No motion prior: start with `celproxy annotate ... --prior CLIP.bvh` "
+                                            "to see it here and set the artist's view."})
+        return JSONResponse({"available": True, **await _threaded(_prior)})
+
+    def _stored_view() -> dict | None:
+        if not sidecar.exists():
+            return None
+        return check_view(load_json(sidecar), source=str(sidecar))
+
+    async def get_view(request: Request):
+        return JSONResponse({"view": _stored_view()})
+
+    async def put_view(request: Request):
+        view = check_view(await _json(request), source=str(sidecar))
+        atomic_write_json(sidecar, view)
+        return JSONResponse({"view": view})
+
+    async def delete_view(request: Request):
+        sidecar.unlink(missing_ok=True)
+        return JSONResponse({"view": None})
+
+    def _auto_view() -> dict:
+        from ..io.alignment_json import view_to_dict
+        from ..tasks import run_align
+
+        if not store.exists:
+            store.save()
+        run = run_align(drawing_path, prior)
+        al = run.alignment
+        d = view_to_dict(al, run.relative_view)
+        d.update(azimuth=run.relative_view[0], elevation=run.relative_view[1], world_azimuth=al.view[0],
+                 source="searched",
+                 prior_frames=(al.warp.prior_frames + run.first_frame).tolist())
+        return d
+
+    async def auto_view(request: Request):
+        if prior is None:
+            raise InputError("the automatic view needs a motion prior: start with --prior CLIP.bvh", field="prior")
+        return JSONResponse(await _threaded(_auto_view))
+
+    async def post_solve(request: Request):
+        if prior is None:
+            raise InputError("the solve needs a motion prior: start with --prior CLIP.bvh", field="prior")
+        if not store.exists:
+            store.save()
+        view = _stored_view()
+        given = None if view is None or view["source"] != "manual" else (view["azimuth"], view["elevation"])
+        if not job.start(solve_work(drawing_path, prior, out_dir, given)):
+            return JSONResponse({"error": "a solve is running", **job.status()}, status_code=409)
+        return JSONResponse(job.status(), status_code=202)
+
+    async def get_solve(request: Request):
+        return JSONResponse(job.status())
+
+    async def get_review(request: Request):
+        try:
+            return JSONResponse({"solved": True, **await _threaded(review_payload, out_dir, store.document())})
+        except FileNotFoundError:
+            return JSONResponse({"solved": False, "message": "no solve yet: run the solve first"})
+
+    routes = [
+        Route("/", index),
+        Route("/files/{path:path}", handle(files)),
+        Route("/api/session", handle(session)),
+        Route("/api/drawing", handle(get_drawing)),
+        Route("/api/frames", handle(put_frames), methods=["PUT"]),
+        Route("/api/interpolate", handle(interpolate), methods=["POST"]),
+        Route("/api/scan/{index:int}", handle(scan), methods=["POST"]),
+        Route("/api/prior", handle(get_prior)),
+        Route("/api/view", handle(get_view), methods=["GET"]),
+        Route("/api/view", handle(put_view), methods=["PUT"]),
+        Route("/api/view", handle(delete_view), methods=["DELETE"]),
+        Route("/api/view/auto", handle(auto_view), methods=["POST"]),
+        Route("/api/solve", handle(post_solve), methods=["POST"]),
+        Route("/api/solve", handle(get_solve), methods=["GET"]),
+        Route("/api/review", handle(get_review)),
+        Mount("/static", app=StaticFiles(directory=STATIC), name="static"),
+    ]
+    app = Starlette(routes=routes)
+    app.state.store = store
+    app.state.solve = job
+    app.state.output = out_dir
+    guarded = Guard(app, max_body=max_body)
+    guarded.state = app.state
+    return guarded
+
+
+async def _threaded(fn, *args, **kw):
+    from starlette.concurrency import run_in_threadpool
+
+    return await run_in_threadpool(fn, *args, **kw)
+
+

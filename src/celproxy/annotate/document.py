@@ -1,0 +1,229 @@
+"""The drawing being annotated: a ``celproxy.drawing`` v1 document, edited frame by frame.
+
+The document is kept as the JSON object it is on disk, so that an annotator's distinction survives:
+a marker that is ``null`` was marked *not visible*; a marker that is absent is *not annotated yet*
+(both read as "not visible" by celproxy). Every change is validated with
+:func:`~celproxy.io.drawing_json.drawing_from_dict` before it is written, atomically, so a bad edit is
+refused with the file, frame and field named and never reaches the file.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import threading
+from pathlib import Path
+from typing import Any
+
+from ..core.markers import MARKERS
+from ..errors import InputError
+from ..io.atomic import atomic_write_json
+from ..io.drawing_json import FORMAT, drawing_from_dict
+from ..io.jsonfile import load_json
+
+__all__ = ["IMAGE_SUFFIXES", "DrawingStore", "frame_images", "new_document", "interpolate_gaps", "parse_markers",
+           "VIEW_FORMAT", "view_sidecar", "check_view"]
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+#: the fields of a frame the page may change (``image`` and ``segmentation`` stay as they are)
+EDITABLE = ("points", "boxes")
+DECIMALS = 3
+VIEW_FORMAT = "celproxy.view"
+
+
+def frame_images(folder: Path) -> list[Path]:
+    """The frame images of a folder (PNG/JPG), in name order."""
+    return sorted(p for p in Path(folder).iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES
+                  and not p.name.startswith("."))
+
+
+def parse_markers(text: str | None) -> list[str]:
+    """``--markers a,b,c``: canonical marker names (all 21 when not given)."""
+    if not text:
+        return list(MARKERS)
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    bad = [n for n in names if n not in MARKERS]
+    if bad or not names:
+        raise InputError(f"unknown marker(s) {', '.join(bad) or '(none)'}; expected a comma list of: {', '.join(MARKERS)}",
+                         field="markers")
+    if len(set(names)) != len(names):
+        raise InputError("a marker is listed twice", field="markers")
+    return [m for m in MARKERS if m in names]  # canonical order
+
+
+def new_document(folder: Path, *, fps: float = 24.0, markers: list[str] | None = None) -> dict:
+    """A drawing document for a folder of frame images, no marker annotated yet.
+
+    Raises InputError when the folder has no images or they differ in size.
+    """
+    from PIL import Image
+
+    images = frame_images(folder)
+    if not images:
+        raise InputError(f"no frame images ({', '.join(IMAGE_SUFFIXES)}) in the folder", source=str(folder))
+    size = None
+    for i, p in enumerate(images):
+        with Image.open(p) as im:
+            if size is None:
+                size = im.size
+            elif im.size != size:
+                raise InputError(f"image is {im.size[0]}x{im.size[1]}, the first frame is {size[0]}x{size[1]}; "
+                                 "expected one size for the whole sequence", source=str(p), frame=i, field="image")
+    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+        raise InputError(f"expected a frame rate > 0, got {fps!r}", field="fps")
+    return {
+        "format": FORMAT, "version": 1,
+        "image_size": [int(size[0]), int(size[1])],
+        "fps": float(fps),
+        "markers": list(markers or MARKERS),
+        "frames": [{"image": p.name, "points": {}} for p in images],
+    }
+
+
+def _round_xy(v: Any) -> Any:
+    """A point [x, y] rounded as celproxy writes it; anything else unchanged (the validator judges it)."""
+    if isinstance(v, list) and len(v) == 2 and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v):
+        return [round(float(c), DECIMALS) for c in v]
+    return v
+
+
+def _clean_frame(frame: Any) -> Any:
+    if not isinstance(frame, dict):
+        return frame
+    out = dict(frame)
+    if isinstance(out.get("points"), dict):
+        out["points"] = {k: _round_xy(v) for k, v in out["points"].items()}
+    if isinstance(out.get("boxes"), dict):
+        out["boxes"] = {k: ([_round_xy(c) for c in q] if isinstance(q, list) else q) for k, q in out["boxes"].items()}
+        if not out["boxes"]:
+            del out["boxes"]
+    return out
+
+
+def interpolate_gaps(frames: list[dict], markers: list[str], start: int, end: int) -> list[int]:
+    """Fill, in place, the markers not annotated yet between two frames where they are set.
+
+    For each marker, every run of frames in ``start..end`` where it is *absent* (not annotated),
+    bounded on both sides (within the range) by frames where it is set to a point, gets the points
+    on the straight line between those two, by frame number. A ``null`` (marked not visible) is
+    kept and bounds no run. Returns the indices of the frames that changed.
+    """
+    changed: set[int] = set()
+    for m in markers:
+        last = None  # (frame, [x, y]) of the last frame in the range where m is set
+        for i in range(start, end + 1):
+            pts = frames[i].get("points") or {}
+            if m not in pts:
+                continue
+            p = pts[m]
+            if p is None:
+                last = None
+                continue
+            if last is not None and i - last[0] > 1:
+                (a, pa) = last
+                for j in range(a + 1, i):
+                    s = (j - a) / (i - a)
+                    frames[j].setdefault("points", {})[m] = [round(pa[0] + s * (p[0] - pa[0]), DECIMALS),
+                                                             round(pa[1] + s * (p[1] - pa[1]), DECIMALS)]
+                    changed.add(j)
+            last = (i, p)
+    return sorted(changed)
+
+
+def check_view(doc: Any, *, source: str) -> dict:
+    """A view sidecar object ``{azimuth, elevation}`` (degrees, relative to the character), validated."""
+    if not isinstance(doc, dict):
+        raise InputError("expected an object {azimuth, elevation}", source=source)
+    out = {"format": VIEW_FORMAT, "version": 1}
+    for key, lo, hi in (("azimuth", -360.0, 360.0), ("elevation", -90.0, 90.0)):
+        v = doc.get(key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
+            raise InputError(f"expected degrees in [{lo:g}, {hi:g}], found {v!r}", source=source, field=key)
+        out[key] = round(float(v), 3)
+    src = doc.get("source", "manual")
+    if src not in ("manual", "searched"):
+        raise InputError(f"expected 'manual' or 'searched', found {src!r}", source=source, field="source")
+    out["source"] = src
+    return out
+
+
+def view_sidecar(drawing_path: Path) -> Path:
+    """Where the artist's view of a drawing is kept: ``<stem>.view.json`` beside it."""
+    return drawing_path.with_name(drawing_path.stem + ".view.json")
+
+
+class DrawingStore:
+    """The document, its file and the lock that orders edits. Thread-safe."""
+
+    def __init__(self, path: Path, doc: dict, *, exists: bool) -> None:
+        self.path = Path(path)
+        self._doc = doc
+        self.exists = exists
+        self._lock = threading.Lock()
+        self.validate(doc)
+
+    @classmethod
+    def open(cls, path: Path, *, fps: float = 24.0, markers: list[str] | None = None) -> "DrawingStore":
+        """The drawing at ``path``, or a new one over the images of its folder (written on the first save)."""
+        path = Path(path)
+        if path.exists():
+            return cls(path, load_json(path), exists=True)
+        return cls(path, new_document(path.parent, fps=fps, markers=markers), exists=False)
+
+    @property
+    def source(self) -> str:
+        return str(self.path)
+
+    def validate(self, doc: dict):
+        """The DrawnSequence of ``doc``; InputError (file, frame, field) when it is not a valid drawing."""
+        return drawing_from_dict(doc, source=self.source, base=self.path.parent)
+
+    def document(self) -> dict:
+        with self._lock:
+            return copy.deepcopy(self._doc)
+
+    def _commit(self, doc: dict) -> None:
+        self.validate(doc)
+        atomic_write_json(self.path, doc)
+        self._doc = doc
+        self.exists = True
+
+    def save(self) -> None:
+        """Write the document as it is (used before a solve of a drawing never saved)."""
+        with self._lock:
+            self._commit(copy.deepcopy(self._doc))
+
+    def put_frames(self, edits: dict[int, Any]) -> dict:
+        """Replace the editable fields of frames ``{index: {points, boxes}}``; validate; write. Returns them."""
+        with self._lock:
+            doc = copy.deepcopy(self._doc)
+            n = len(doc["frames"])
+            for i, frame in edits.items():
+                if not 0 <= i < n:
+                    raise InputError(f"no frame {i}; the sequence has {n} frames (0..{n - 1})", source=self.source,
+                                     frame=i, field="frames")
+                if not isinstance(frame, dict):
+                    raise InputError("expected an object {points, boxes}", source=self.source, frame=i, field="frames")
+                extra = set(frame) - set(EDITABLE)
+                if extra:
+                    raise InputError(f"field(s) {', '.join(sorted(extra))} cannot be edited here; expected "
+                                     f"{', '.join(EDITABLE)}", source=self.source, frame=i, field=sorted(extra)[0])
+                new = {k: v for k, v in doc["frames"][i].items() if k not in EDITABLE}
+                new.update({k: frame[k] for k in EDITABLE if k in frame})
+                new.setdefault("points", {})
+                doc["frames"][i] = _clean_frame(new)
+            self._commit(doc)
+            return {i: copy.deepcopy(doc["frames"][i]) for i in edits}
+
+    def interpolate(self, start: int, end: int) -> dict:
+        """:func:`interpolate_gaps` over frames ``start..end``, written. Returns the changed frames."""
+        with self._lock:
+            doc = copy.deepcopy(self._doc)
+            n = len(doc["frames"])
+            if not (isinstance(start, int) and isinstance(end, int) and 0 <= start < end < n):
+                raise InputError(f"expected two frames 0 <= start < end <= {n - 1}, got {start!r}..{end!r}",
+                                 source=self.source, field="frames")
+            changed = interpolate_gaps(doc["frames"], doc["markers"], start, end)
+            if changed:
+                self._commit(doc)
+            return {i: copy.deepcopy(doc["frames"][i]) for i in changed}

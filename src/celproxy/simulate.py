@@ -1,0 +1,155 @@
+"""``celproxy simulate``: a Blender scene driven by the proxies, baked, saved and rendered to passes.
+
+The calling process never imports ``bpy``: :func:`run_simulate` validates the proxy, runs
+:mod:`celproxy.blender.simulate_job` in a Blender subprocess, then turns Blender's raw multilayer
+EXRs into celproxy's render passes (see ``docs/formats.md``, ``celproxy.sim``):
+
+- ``render/beauty_NNNN.png``: the added elements only, RGBA 8-bit sRGB, straight alpha; the proxies
+  are held out (they hide what they occlude and are never seen);
+- ``render/depth_NNNN.exr``: camera-space z in metres (channel ``Z``), ``inf`` where nothing is;
+- ``render/mask_NNNN.png``: the elements' occlusion ηʳ (their alpha), 8-bit.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["SimulateResult", "run_simulate", "linear_to_srgb", "passes_from_raw", "find_proxy"]
+
+#: Default Cycles samples per pixel: enough for a clean preview of cloth on 2 CPU cores.
+DEFAULT_SAMPLES = 16
+
+
+@dataclass(frozen=True)
+class SimulateResult:
+    """What :func:`run_simulate` did. Times in seconds; ``render_s`` per rendered frame."""
+
+    out: Path
+    recipe: str
+    frames: int
+    rendered: tuple[int, ...]
+    elements: tuple[str, ...]
+    bake_s: float
+    render_s: tuple[float, ...]
+    build_s: float
+    notes: tuple[str, ...]
+
+
+def find_proxy(path: str | os.PathLike) -> Path:
+    """``path`` is a solve's output folder (holding proxy.json) or a proxy.json itself."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "proxy.json"
+    if not p.is_file():
+        raise InputError("no proxy.json here; give the output folder of `celproxy solve` or its proxy.json",
+                         source=str(path))
+    return p
+
+
+def linear_to_srgb(c: np.ndarray) -> np.ndarray:
+    """Linear light → sRGB-encoded values (IEC 61966-2-1), both in [0, 1]."""
+    c = np.clip(c, 0.0, 1.0)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
+
+
+def passes_from_raw(channels: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Blender's multilayer EXR channels → (beauty (H, W, 4) uint8 straight-alpha sRGB, depth (H, W)
+    float32 metres with inf where empty, mask (H, W) uint8).
+
+    ``channels``: ``<layer>.Combined.{R,G,B,A}`` (linear, premultiplied) and ``<layer>.Depth.Z``.
+    """
+    def chan(suffix: str) -> np.ndarray:
+        for k, v in channels.items():
+            if k.endswith(suffix):
+                return v
+        raise InputError(f"the render has no {suffix} channel (found {sorted(channels)})")
+
+    rgb = np.stack([chan("Combined.R"), chan("Combined.G"), chan("Combined.B")], axis=-1)
+    a = np.clip(chan("Combined.A"), 0.0, 1.0)
+    mask = np.round(a * 255).astype(np.uint8)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        straight = np.where(a[..., None] > 0, rgb / a[..., None], 0.0)
+    beauty = np.concatenate([np.round(linear_to_srgb(straight) * 255), mask[..., None]], axis=-1).astype(np.uint8)
+    depth = np.where(mask > 0, chan("Depth.Z"), np.inf).astype(np.float32)
+    return beauty, depth, mask
+
+
+def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathLike, *,
+                 samples: int = DEFAULT_SAMPLES, render: bool = True, frames: list[int] | None = None,
+                 progress: Callable[[str, int, int], None] | None = None, timeout: float = 3600) -> SimulateResult:
+    """Build, bake, save and render the ``recipe``'s scene for the proxy at ``proxy_path`` into ``out``.
+
+    ``frames``: 0-based drawn frames to render (None: all). The folder ``out`` is written as a whole
+    (it replaces an earlier celproxy output there, never a user's folder).
+    """
+    from PIL import Image
+
+    from .blender import run_simulation_job
+    from .blender.recipes import load
+    from .io.atomic import atomic_write_json
+    from .io.exr import read_exr_channels, write_depth_exr
+    from .io.outdir import output_folder
+    from .io.proxy_json import read_proxy
+
+    src = find_proxy(proxy_path)
+    proxy = read_proxy(src)
+    if not proxy.volumes:
+        raise InputError("the proxy has no collision volumes; run `celproxy solve` with the volumes level "
+                         "(--levels points,volumes)", source=str(src), field="volumes")
+    load(recipe)  # an unknown recipe fails here, before Blender starts
+    if samples < 1:
+        raise InputError(f"expected at least 1 sample per pixel, got {samples}", field="samples")
+    if frames is not None:
+        bad = [f for f in frames if not 0 <= f < proxy.n_frames]
+        if bad:
+            raise InputError(f"frame {bad[0]} is outside the proxy's {proxy.n_frames} frames (0-based)", field="frames")
+    W, H = proxy.image_size
+    with output_folder(out) as tmp:
+        shutil.copyfile(src, tmp / "proxy.json")
+        job = {"proxy": str(tmp / "proxy.json"), "recipe": recipe, "out": str(tmp), "samples": int(samples),
+               "render": bool(render), "render_frames": frames}
+        res = run_simulation_job(job, tmp, timeout=timeout, on_progress=progress)
+        (tmp / "job.json").unlink()
+        (tmp / "job_result.json").unlink()
+        rendered: list[int] = list(range(proxy.n_frames) if frames is None else frames) if render else []
+        entries = []
+        t_post = time.perf_counter()
+        for i in rendered:
+            raw = tmp / "raw" / f"frame_{i + 1:04d}.exr"
+            beauty, depth, mask = passes_from_raw(read_exr_channels(raw))
+            if beauty.shape[:2] != (H, W):
+                raise InputError(f"Blender rendered {beauty.shape[1]}x{beauty.shape[0]}, expected {W}x{H}", source=str(raw))
+            names = {k: f"render/{k}_{i + 1:04d}.{ext}" for k, ext in (("beauty", "png"), ("depth", "exr"), ("mask", "png"))}
+            (tmp / "render").mkdir(exist_ok=True)
+            Image.fromarray(beauty, "RGBA").save(tmp / names["beauty"])
+            Image.fromarray(mask, "L").save(tmp / names["mask"])
+            write_depth_exr(tmp / names["depth"], depth)
+            entries.append({"frame": i, **names})
+        shutil.rmtree(tmp / "raw", ignore_errors=True)
+        post_s = time.perf_counter() - t_post
+        doc = {
+            "format": "celproxy.sim", "version": 1,
+            "recipe": recipe, "scene": "scene.blend", "proxy": "proxy.json", "elements_file": "elements.npz",
+            "image_size": [W, H], "fps": proxy.fps, "depth_units": "m",
+            "frames": entries,
+            "elements": res["elements"],
+            "render": {"engine": "CYCLES", "device": "CPU", "samples": int(samples),
+                       "seconds_per_frame": res["render_s"], "passes_s": post_s},
+            "bake": {"seconds": res["bake_s"], "seconds_per_frame": res["bake_s"] / proxy.n_frames,
+                     "build_s": res["build_s"]},
+            "blender": res["blender"],
+            "notes": res["notes"],
+        }
+        atomic_write_json(tmp / "sim.json", doc)
+    return SimulateResult(out=Path(out), recipe=recipe, frames=proxy.n_frames, rendered=tuple(rendered),
+                          elements=tuple(res["elements"]), bake_s=res["bake_s"], render_s=tuple(res["render_s"]),
+                          build_s=res["build_s"], notes=tuple(res["notes"]))
