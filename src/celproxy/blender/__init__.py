@@ -1,11 +1,13 @@
-"""Checks against Blender, run as the ``bpy`` Python module in a subprocess.
+"""Blender (the ``bpy`` Python module), always in a subprocess.
 
-This package's :mod:`~celproxy.blender.bvh_import` imports ``bpy`` (Blender as a Python module) —
-but only when it runs as a script, in its own process. Nothing else in celproxy imports ``bpy``,
-and this ``__init__`` does not either: ``bpy`` is heavy, loads Blender's own libraries, and pins
-``numpy<2``, so the calling process only starts a subprocess (:func:`run_bvh_import`) and reads its
-JSON. ``bpy`` is an optional dependency; :func:`blender_available` says whether it is installed
-without importing it.
+The modules that import ``bpy`` run as scripts in their own process: :mod:`.bvh_import` (Blender's
+BVH importer, to check our skeletons) and :mod:`.simulate_job` (which uses :mod:`.scene` and the
+:mod:`.recipes` to build, bake and render a proxy's scene). Nothing else in celproxy imports
+``bpy``, and this ``__init__`` does not either: ``bpy`` is heavy, loads Blender's own libraries and
+pins ``numpy<2``, so the calling process starts a subprocess (:func:`run_bvh_import`,
+:func:`run_simulation_job`) and reads its JSON. :mod:`.convert` (numpy only) maps celproxy's world
+and cameras to Blender's. ``bpy`` is an optional dependency; :func:`blender_available` says whether
+it is installed without importing it.
 """
 
 from __future__ import annotations
