@@ -379,6 +379,31 @@ def simulate(proxy: Path, recipe: str, samples: int, frames, no_render: bool, ou
     out.print(f"wrote {output}/: scene.blend, sim.json, elements.npz, proxy.json" + (", render/" if res.rendered else ""))
 
 
+@main.command()
+@click.argument("drawing", type=click.Path(path_type=Path))
+@click.argument("sim_dir", type=click.Path(path_type=Path))
+@click.option("--video", type=click.Choice(["mp4", "gif", "none"]), default="mp4", show_default=True,
+              help="Also write the frames as a video (H.264 MP4, or a GIF).")
+@click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Output folder (replaced if celproxy wrote it).")
+def composite(drawing: Path, sim_dir: Path, video: str, output: Path) -> None:
+    """Composite SIM_DIR's renders (from `celproxy simulate`) onto DRAWING in correct depth order.
+
+    The drawing's depth comes from its limbs' markers (the proxy's depths interpolated along each
+    limb); where an added element is nearer, it covers the drawing, where the drawing is nearer, it
+    stays in front. Writes OUTPUT/frame_NNNN.png, composite.mp4 (or .gif) and composite.json.
+    """
+    from .compositing import run_composite
+
+    prog, update = _stage_progress()
+    with prog:
+        res = run_composite(drawing, sim_dir, output, video=video, progress=lambda d, n: update("composite", d, n))
+    for note in res.notes:
+        out.print(note)
+    out.print(f"composited {len(res.frames)} frames in {res.seconds_per_frame:.3f} s/frame; the drawing is behind an "
+              f"element in {sum(res.behind_pixels)} pixels over the clip")
+    out.print(f"wrote {output}/: frame_NNNN.png, composite.json" + (f", {res.video.name}" if res.video else ""))
+
+
 # ------------------------------------------------------------------------------------------ demo
 
 @main.command()

@@ -95,7 +95,7 @@ def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathL
 
     from .blender import run_simulation_job
     from .blender.recipes import load
-    from .io.atomic import atomic_write_json
+    from .io.sim_json import SimFrame, SimRun, write_sim
     from .io.exr import read_exr_channels, write_depth_exr
     from .io.outdir import output_folder
     from .io.proxy_json import read_proxy
@@ -136,20 +136,18 @@ def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathL
             entries.append({"frame": i, **names})
         shutil.rmtree(tmp / "raw", ignore_errors=True)
         post_s = time.perf_counter() - t_post
-        doc = {
-            "format": "celproxy.sim", "version": 1,
-            "recipe": recipe, "scene": "scene.blend", "proxy": "proxy.json", "elements_file": "elements.npz",
-            "image_size": [W, H], "fps": proxy.fps, "depth_units": "m",
-            "frames": entries,
-            "elements": res["elements"],
-            "render": {"engine": "CYCLES", "device": "CPU", "samples": int(samples),
-                       "seconds_per_frame": res["render_s"], "passes_s": post_s},
-            "bake": {"seconds": res["bake_s"], "seconds_per_frame": res["bake_s"] / proxy.n_frames,
-                     "build_s": res["build_s"]},
-            "blender": res["blender"],
-            "notes": res["notes"],
-        }
-        atomic_write_json(tmp / "sim.json", doc)
+        run = SimRun(
+            image_size=(W, H), fps=proxy.fps, depth_units="m", proxy=str(tmp / "proxy.json"),
+            frames=tuple(SimFrame(e["frame"], str(tmp / e["beauty"]), str(tmp / e["depth"]), str(tmp / e["mask"]))
+                         for e in entries),
+            recipe=recipe, scene=str(tmp / "scene.blend"),
+            render={"engine": "CYCLES", "device": "CPU", "samples": int(samples),
+                    "seconds_per_frame": res["render_s"], "passes_s": post_s},
+            bake={"seconds": res["bake_s"], "seconds_per_frame": res["bake_s"] / proxy.n_frames, "build_s": res["build_s"]},
+            extras={"elements_file": "elements.npz", "elements": res["elements"], "blender": res["blender"],
+                    "notes": res["notes"]},
+        )
+        write_sim(run, tmp / "sim.json")
     return SimulateResult(out=Path(out), recipe=recipe, frames=proxy.n_frames, rendered=tuple(rendered),
                           elements=tuple(res["elements"]), bake_s=res["bake_s"], render_s=tuple(res["render_s"]),
                           build_s=res["build_s"], notes=tuple(res["notes"]))

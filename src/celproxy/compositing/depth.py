@@ -35,31 +35,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..config import COMPOSITE_SETTINGS, CompositeSettings
+
 __all__ = ["CompositeSettings", "COMPOSITE_SETTINGS", "DrawingLayer", "DrawingDepth", "as_float_image",
            "drawing_layer", "figure_from_segmentation", "limb_half_widths", "drawing_depth"]
 
 
-@dataclass(frozen=True)
-class CompositeSettings:
-    """Tolerances of the compositing (METHOD.md step 5).
-
-    window_margin : the limb window's half-width is the collision volume's projected radius times this.
-    window_pad_px : … plus this many pixels (the drawn line's own width, a radius a little small).
-    dark_threshold : on the threshold path, a pixel is the figure's when its α is at least this
-        (0.1: gray ≤ 229 in a line drawing; the soft edges of lines are part of the line).
-    tie_px : limbs whose 2D distances to a pixel are within this many pixels are tied (depth decides).
-    background_tolerance : in a segmentation without alpha, a pixel whose every channel is within this
-        (0–1) of the background colour is background.
-    """
-
-    window_margin: float = 1.5
-    window_pad_px: float = 3.0
-    dark_threshold: float = 0.1
-    tie_px: float = 1.0
-    background_tolerance: float = 8.0 / 255.0
-
-
-COMPOSITE_SETTINGS = CompositeSettings()
 
 
 @dataclass(frozen=True, eq=False)

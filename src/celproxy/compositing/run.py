@@ -162,6 +162,9 @@ def _validate(drawing_path: Path, sim_dir: Path, out_dir: Path):
     drawing = read_drawing(drawing_path)
     sim = read_sim(sim_dir / "sim.json") if sim_dir.is_dir() else read_sim(sim_dir)
     src = sim.source
+    if not sim.frames:
+        raise InputError("the simulation rendered no frames (it was run with --no-render); render it with "
+                         "`celproxy simulate` first", source=src, field="frames")
     check_sim_files(sim)
     proxy = read_proxy(sim.proxy)
     out_abs = out_dir.absolute().resolve()

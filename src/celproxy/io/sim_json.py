@@ -122,8 +122,8 @@ def sim_from_dict(doc: Any, *, source: str = "<sim>", base: Path | None = None) 
         if doc.get(key) is not None and not isinstance(doc.get(key), dict):
             raise InputError("expected an object (free-form timing information)", source=source, field=key)
     frames = doc.get("frames")
-    if not isinstance(frames, list) or not frames:
-        raise InputError("expected a non-empty list of rendered frames {frame, beauty, depth, mask}",
+    if not isinstance(frames, list):  # empty when the scene was only baked (simulate --no-render)
+        raise InputError("expected a list of rendered frames {frame, beauty, depth, mask}",
                          source=source, field="frames")
     out: list[SimFrame] = []
     for k, fr in enumerate(frames):

@@ -67,6 +67,7 @@ export async function setup({ state, stage, session, say, queue }) {
     viewer.controls.update();
     note(box, '');
     scrub();
+    document.body.dataset.glb = '1';
   }
 
   async function showReview(run) {
