@@ -12,6 +12,10 @@ from .synth import SynthOptions
 
 __all__ = ["SAMPLE_SYNTH", "sample_dir", "run_demo"]
 
+#: The demo's simulation: what it adds to the drawing, and Cycles samples per pixel (a clean preview
+#: that renders the 48 frames in well under a minute on 2 cores).
+DEMO_RECIPE = "skirt"
+DEMO_SAMPLES = 16
 #: How the bundled sample drawing was generated (scripts/make_sample.py uses the same).
 SAMPLE_SYNTH = SynthOptions(azimuth=90.0, elevation=5.0, fps=24.0, duration=2.0, image_size=(512, 384), seed=0)
 
@@ -102,8 +106,34 @@ def run_demo(output: Path, console, progress: Callable) -> dict:
                                  "depth_error_m": depth_err, "prior_depth_error_m": prior_depth_err,
                                  "volumes": len(result.proxy.volumes), "warnings": len(result.warnings)})
 
+        # 6. what the proxies are for: a cloth skirt simulated in Blender on the collision volumes,
+        #    rendered, and composited back onto the drawing in depth order
+        from .blender import blender_available
+
+        wrote_sim = ""
+        if blender_available():
+            from .compositing import run_composite
+            from .simulate import run_simulate
+
+            sim = run_simulate(solve_dir, DEMO_RECIPE, tmp / "sim", samples=DEMO_SAMPLES,
+                               progress=lambda stage, d, n: None)
+            comp = run_composite(sample / "drawing.json", tmp / "sim", tmp / "composite")
+            render_s = float(np.mean(sim.render_s))
+            video = Path(output) / "composite" / comp.video.name if comp.video else None
+            console.print(f"6. simulated a {DEMO_RECIPE} in Blender on the collision volumes: bake "
+                          f"{sim.bake_s / sim.frames:.3f} s/frame, render {render_s:.2f} s/frame ({DEMO_SAMPLES} samples, "
+                          f"Cycles CPU); composited onto the drawing in {comp.seconds_per_frame:.3f} s/frame "
+                          f"(the drawing behind the {DEMO_RECIPE} in {sum(comp.behind_pixels)} pixels); video: {video}")
+            summary["steps"].append({"step": "simulate", "recipe": DEMO_RECIPE, "bake_s_per_frame": sim.bake_s / sim.frames,
+                                     "render_s_per_frame": render_s, "composite_s_per_frame": comp.seconds_per_frame,
+                                     "video": None if video is None else str(video)})
+            wrote_sim = ", sim/ (scene.blend, render/, sim.json), composite/ (frame_NNNN.png, " + \
+                        (comp.video.name if comp.video else "") + ")"
+        else:
+            console.print("6. simulation skipped: Blender's bpy module is not installed (pip install -e '.[blender]', "
+                          "Python 3.11)")
         atomic_write_json(tmp / "summary.json", summary)
     console.print(f"wrote {output}/: summary.json, synth/ (drawing.json, camera.json, truth.json, frames/), "
                   "align/ (camera.json, alignment.json), solve/ (proxy.json, proxy.glb, proxy.usda, skeleton.bvh, skeleton.glb, "
-                  "report.json, ...)")
+                  "report.json, ...)" + wrote_sim)
     return summary

@@ -88,12 +88,24 @@ try {
   result.after_reload = { placed: await point(0, current), dragged: await point(1, 'head') };
   step('reloaded');
 
-  // 6. the artist's view (three.js): the prior's pose
+  // 6. limb boxes: scan frame 2's image (the collision-volume step's scan) into boxes, saved
+  await page.keyboard.press('ArrowRight');
+  await page.keyboard.press('ArrowRight');
+  await page.waitForSelector('#frame-label[data-frame="2"]');
+  await page.keyboard.press('s');
+  await page.waitForFunction(() => window.celproxyAnnotate.state.mode === 'boxes');
+  await saved();
+  result.boxes = await page.evaluate(() => window.celproxyAnnotate.state.doc.frames[2].boxes || {});
+  await page.screenshot({ path: path.join(outDir, 'boxes.png') });
+  await page.keyboard.press('m');
+  step('scanned boxes');
+
+  // 7. the artist's view (three.js): the prior's pose
   await page.click('#tabs button[data-tab="view"]');
   await page.waitForFunction(() => document.getElementById('view-status').textContent.length > 0);
   await page.screenshot({ path: path.join(outDir, 'view.png') });
 
-  // 7. run the solve from the page, wait for the overlay and the glb
+  // 8. run the solve from the page, wait for the overlay and the glb
   await page.click('#tabs button[data-tab="review"]');
   await page.click('#solve');
   await page.waitForSelector('#solve-state[data-state="done"], #solve-state[data-state="failed"]', { timeout: 60000 });
@@ -104,7 +116,7 @@ try {
     const rv = window.celproxyAnnotate.stage.review;
     return { markers: rv.markers.length, volumes: rv.volumes.length, frames: rv.frames, overlay: window.celproxyAnnotate.stage.showReview };
   });
-  await page.keyboard.press('ArrowRight');   // frame 1: the dragged head shows its error
+  await page.keyboard.press('ArrowLeft');   // frame 1: the dragged head
   await page.waitForSelector('#frame-label[data-frame="1"]');
   await page.screenshot({ path: path.join(outDir, 'review.png') });
   step('solved and reviewed');

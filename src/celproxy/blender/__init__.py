@@ -90,27 +90,27 @@ def run_simulation_job(job: dict[str, Any], workdir: str | os.PathLike, timeout:
     job_path.write_text(json.dumps(job, indent=2), encoding="utf-8")
     cmd = [sys.executable, "-u", "-m", "celproxy.blender.simulate_job", str(job_path)]
     tail: list[str] = []
-    proc = subprocess.Popen(cmd, cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            errors="replace")
     import threading
 
-    timer = threading.Timer(timeout, proc.kill)  # a watchdog: Blender may hang without printing
-    timer.start()
-    try:
-        for line in proc.stdout:  # type: ignore[union-attr]
-            if line.startswith(PROGRESS_PREFIX):
-                stage, done, total = line[len(PROGRESS_PREFIX):].split()
-                if on_progress is not None:
-                    on_progress(stage, int(done), int(total))
-            else:
-                tail = (tail + [line])[-60:]
-        rc = proc.wait()
-    finally:
-        timed_out = not timer.is_alive() and proc.returncode is not None and proc.returncode < 0
-        timer.cancel()
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    with subprocess.Popen(cmd, cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                          errors="replace") as proc:
+        timer = threading.Timer(timeout, proc.kill)  # a watchdog: Blender may hang without printing
+        timer.start()
+        try:
+            for line in proc.stdout:  # type: ignore[union-attr]
+                if line.startswith(PROGRESS_PREFIX):
+                    stage, done, total = line[len(PROGRESS_PREFIX):].split()
+                    if on_progress is not None:
+                        on_progress(stage, int(done), int(total))
+                else:
+                    tail = (tail + [line])[-60:]
+            rc = proc.wait()
+        finally:
+            timed_out = not timer.is_alive() and proc.returncode is not None and proc.returncode < 0
+            timer.cancel()
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
     if timed_out:
         raise BlenderError(f"the Blender simulation timed out after {timeout} s; its output ended:\n{''.join(tail)[-4000:]}")
     result = Path(job["out"]) / "job_result.json"

@@ -23,7 +23,7 @@ export async function setup({ state, say }) {
   viewer.controls.enablePan = false;
   const overlay = box.querySelector('canvas.overlay');
   const M = prior.markers.length;
-  const geo = new THREE.SphereGeometry(0.025, 12, 8);
+  const geo = new THREE.SphereGeometry(0.035, 12, 8);
   const dots = prior.markers.map((m) => {
     const s = new THREE.Mesh(geo, new THREE.MeshStandardMaterial({ color: markerColor(m) }));
     viewer.scene.add(s);
@@ -71,8 +71,8 @@ export async function setup({ state, say }) {
   }
 
   function showSliders(az, el) {
-    $('view-az').value = String(Math.round(az)); $('view-az-out').textContent = az.toFixed(1);
-    $('view-el').value = String(Math.round(el)); $('view-el-out').textContent = el.toFixed(1);
+    $('view-az').value = String(Math.round(az)); $('view-az-out').textContent = `${az.toFixed(1)}°`;
+    $('view-el').value = String(Math.round(el)); $('view-el-out').textContent = `${el.toFixed(1)}°`;
   }
 
   // the drawn frame's markers over the prior's projection, matched by centroid and height

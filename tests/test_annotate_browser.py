@@ -1,0 +1,123 @@
+"""``celproxy annotate`` in a real browser: Debian's chromium driven by playwright-core (node).
+
+Skips when node, ``node_modules/playwright-core`` or chromium are missing, except under CI, where
+it fails. The browser script is ``tests/browser/annotate_e2e.mjs``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "tests" / "browser" / "annotate_e2e.mjs"
+CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
+SCREENSHOT_COPY = Path("/tmp/annotate-review.png")
+
+
+def _browser_missing() -> str | None:
+    if shutil.which("node") is None:
+        return "node is not on PATH"
+    if not (ROOT / "node_modules" / "playwright-core" / "package.json").exists():
+        return "node_modules/playwright-core is missing (run `npm ci` in the repository root)"
+    if not Path(CHROMIUM).exists():
+        return f"chromium not found at {CHROMIUM} (set CHROMIUM)"
+    return None
+
+
+@pytest.fixture
+def browser_tools():
+    why = _browser_missing()
+    if why is not None:
+        if os.environ.get("CI"):
+            pytest.fail(f"the browser test is required in CI: {why}")
+        pytest.skip(f"browser test tools not available: {why}")
+
+
+@pytest.fixture
+def served_sample(tmp_path, sample_dir):
+    """The bundled sample copied to a temporary folder, served by ``python -m celproxy.annotate``."""
+    work = tmp_path / "sample"
+    shutil.copytree(sample_dir, work)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "celproxy.annotate", str(work / "drawing.json"), "--prior",
+         str(work / "prior_walk_06_01.bvh"), "--port", "0", "--no-browser"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+    )
+    try:
+        line = proc.stdout.readline()  # printed once the socket listens
+        if "http://127.0.0.1:" not in line:
+            proc.kill()
+            _, err = proc.communicate(timeout=10)
+            pytest.fail(f"the server did not start: {line!r} {err}")
+        url = line.split(" at ", 1)[1].split()[0]
+        yield url, work
+    finally:
+        proc.terminate()
+        try:
+            proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+
+
+def test_annotate_in_browser(browser_tools, served_sample, tmp_path, sample_dir):
+    url, work = served_sample
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    res = subprocess.run([shutil.which("node"), str(SCRIPT), url, str(shots)], capture_output=True, text=True,
+                         timeout=150, cwd=ROOT)
+    assert res.stdout.strip(), res.stderr
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert out["console"] == [], f"browser problems: {out['console']}\n{res.stderr}"
+    assert res.returncode == 0, res.stderr
+
+    original = json.loads((sample_dir / "drawing.json").read_text())
+    saved = json.loads((work / "drawing.json").read_text())
+    assert saved["format"] == "celproxy.drawing" and saved["markers"] == original["markers"]
+
+    # the click: frame 0's current marker at the clicked pixel (image coordinates, 3 decimals)
+    placed = out["expected"]["placed"]
+    assert placed["frame"] == 0 and placed["marker"] == "pelvis"
+    got = saved["frames"][0]["points"]["pelvis"]
+    assert got == pytest.approx([round(v, 3) for v in placed["xy"]], abs=1.5e-3)
+    assert got != pytest.approx(original["frames"][0]["points"]["pelvis"], abs=1.0)
+    # clicked near (100, 300) in image pixels: the transform maps it back within a screen pixel
+    scale = out["transform"]["scale"]
+    assert got == pytest.approx([100.0, 300.0], abs=0.5 / scale + 1e-6)
+
+    # copy forward: frame 1 is frame 0 (as edited) except the dragged head
+    dragged = out["expected"]["dragged"]
+    f0, f1 = saved["frames"][0]["points"], saved["frames"][1]["points"]
+    for m, p in f0.items():
+        if m != "head":
+            assert f1[m] == p, m
+    assert dragged["from"] == pytest.approx(f0["head"])
+    assert f1["head"] == pytest.approx([round(v, 3) for v in dragged["xy"]], abs=1.5e-3)
+    assert f1["head"] == pytest.approx([300.0, 60.0], abs=0.5 / scale + 1e-6)
+    # the scan's boxes on frame 2, saved; its markers untouched
+    f2 = saved["frames"][2]
+    assert f2["points"] == original["frames"][2]["points"]
+    assert f2.get("boxes") and f2["boxes"] == out["boxes"]
+    assert all(len(q) == 4 for q in f2["boxes"].values())
+    # everything else untouched, images kept
+    for i in range(3, len(original["frames"])):
+        assert saved["frames"][i] == original["frames"][i]
+    assert [f["image"] for f in saved["frames"]] == [f["image"] for f in original["frames"]]
+    # what the page showed after the reload is the file
+    assert out["after_reload"]["placed"] == got and out["after_reload"]["dragged"] == f1["head"]
+
+    # the solve ran from the page, into the output folder, and the review had its proxies
+    assert (work / "celproxy-out" / "proxy.glb").exists()
+    assert out["review"] == {"markers": 21, "volumes": 14, "frames": len(original["frames"]), "overlay": True}
+    shot = shots / "review.png"
+    assert shot.stat().st_size > 10_000
+    shutil.copyfile(shot, SCREENSHOT_COPY)
+    # nothing written outside the drawing, the output folder (and no sidecar: no view was stored)
+    assert sorted(p.name for p in work.iterdir()) == sorted([p.name for p in sample_dir.iterdir()] + ["celproxy-out"])

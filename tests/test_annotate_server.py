@@ -1,0 +1,313 @@
+"""The ``celproxy annotate`` server without a browser (Starlette's TestClient)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import warnings
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+with warnings.catch_warnings():
+    # Starlette >= 1.0 asks for `httpx2` behind its TestClient and warns when it falls back to `httpx`
+    # (the test extra today). Only that one warning is silenced, only for this import; once `httpx2`
+    # is a test dependency nothing is raised here.
+    warnings.filterwarnings("ignore", message=r"Using `httpx` with `starlette.testclient` is deprecated")
+    from starlette.testclient import TestClient
+
+from celproxy.annotate import create_app
+from celproxy.annotate.cli import annotate
+from celproxy.annotate.document import interpolate_gaps, parse_markers
+from celproxy.annotate.paths import OutsideRoot, resolve_inside
+from celproxy.errors import InputError
+
+BASE = "http://127.0.0.1:8765"
+JSON = {"Content-Type": "application/json"}
+
+
+@pytest.fixture
+def sample(tmp_path, sample_dir) -> Path:
+    work = tmp_path / "served"
+    shutil.copytree(sample_dir, work)
+    (tmp_path / "secret.txt").write_text("outside the served folder")
+    return work
+
+
+def client_for(work: Path, prior: bool = True, **kw) -> TestClient:
+    app = create_app(work, work / "drawing.json", work / "prior_walk_06_01.bvh" if prior else None, **kw)
+    return TestClient(app, base_url=BASE)
+
+
+@pytest.fixture
+def client(sample) -> TestClient:
+    with client_for(sample) as c:
+        yield c
+
+
+def put_frames(client, frames: dict, **kw):
+    return client.put("/api/frames", content=json.dumps({"frames": frames}), headers=JSON, **kw)
+
+
+# ------------------------------------------------------------------------------------- files, safety
+
+def test_files_inside_are_served(client, sample):
+    r = client.get("/files/frames/0001.png")
+    assert r.status_code == 200 and r.content == (sample / "frames" / "0001.png").read_bytes()
+    assert client.get("/files/frames/9999.png").status_code == 404
+
+
+@pytest.mark.parametrize("raw", [
+    "/files/%2e%2e/secret.txt",          # encoded ..
+    "/files/..%2fsecret.txt",            # encoded slash
+    "/files/frames/%2e%2e/%2e%2e/secret.txt",
+    "/files/%2Fetc%2Fpasswd",            # encoded absolute path
+    "/files/%252e%252e/secret.txt",      # double-encoded
+    "/files/frames%5c..%5c..%5csecret.txt",  # backslashes
+    "/files/%00secret.txt",
+])
+def test_traversal_refused(client, raw):
+    r = client.get(raw)
+    assert r.status_code == 403, (raw, r.status_code, r.text)
+    assert b"outside the served folder" not in r.content
+
+
+def test_resolve_inside(tmp_path):
+    root = tmp_path / "root"
+    (root / "a").mkdir(parents=True)
+    (root / "a" / "f.png").write_bytes(b"x")
+    assert resolve_inside(root, "a/f.png") == (root / "a" / "f.png").resolve()
+    (tmp_path / "secret.txt").write_text("s")
+    (root / "link").symlink_to(tmp_path)  # a link out of the folder
+    for bad in ("../x", "a/../../x", "/etc/passwd", "", "C:/x", "link/secret.txt", "%2e%2e/x", "a\\..\\..\\x"):
+        with pytest.raises(OutsideRoot):
+            resolve_inside(root, bad)
+
+
+def test_loopback_host_only(client):
+    assert client.get("/api/session", headers={"Host": "evil.example:8765"}).status_code == 400
+    assert client.get("/api/session", headers={"Host": "localhost:8765"}).status_code == 200
+
+
+def test_writes_need_json_and_own_origin(client, sample):
+    before = (sample / "drawing.json").read_bytes()
+    body = json.dumps({"frames": {"0": {"points": {}}}})
+    assert client.put("/api/frames", content=body, headers={"Content-Type": "text/plain"}).status_code == 415
+    r = client.put("/api/frames", content=body, headers={**JSON, "Origin": "http://evil.example"})
+    assert r.status_code == 403
+    assert (sample / "drawing.json").read_bytes() == before
+
+
+def test_large_bodies_refused(sample):
+    before = (sample / "drawing.json").read_bytes()
+    with client_for(sample, max_body=4096) as c:
+        big = json.dumps({"frames": {"0": {"points": {"pelvis": [1.0, 2.0]}, "pad": "x" * 5000}}})
+        r = c.put("/api/frames", content=big, headers=JSON)
+        assert r.status_code == 413
+        # streamed (chunked, no Content-Length): counted while reading
+        def chunks():
+            for _ in range(10):
+                yield b" " * 1000
+        r = c.put("/api/frames", content=chunks(), headers=JSON)
+        assert r.status_code == 413
+        small = json.dumps({"frames": {"0": {"points": {"pelvis": [1.0, 2.0]}}}})
+        assert c.put("/api/frames", content=small, headers=JSON).status_code == 200
+    assert (sample / "drawing.json").read_bytes() != before
+
+
+# -------------------------------------------------------------------------------------- editing
+
+def test_edit_saved_atomically(client, sample):
+    doc = client.get("/api/drawing").json()
+    fr = {"points": dict(doc["frames"][3]["points"]), "boxes": {"l_shin": [[1, 2], [3, 4], [5, 6], [7, 8.123456]]}}
+    fr["points"]["head"] = [10.12345, 20.5]
+    fr["points"]["l_toe"] = None          # marked not visible
+    del fr["points"]["r_toe"]             # not annotated
+    r = put_frames(client, {"3": fr})
+    assert r.status_code == 200
+    saved = json.loads((sample / "drawing.json").read_text())
+    f3 = saved["frames"][3]
+    assert f3["points"]["head"] == [10.123, 20.5]
+    assert f3["points"]["l_toe"] is None and "r_toe" not in f3["points"]
+    assert f3["boxes"]["l_shin"][3] == [7, 8.123]
+    assert f3["image"] == doc["frames"][3]["image"]
+    assert saved["frames"][4] == doc["frames"][4]
+    assert not [p for p in sample.iterdir() if p.name.endswith(".tmp")]
+
+
+@pytest.mark.parametrize("frame, field", [
+    ({"points": {"head": "here"}}, "points.head"),
+    ({"points": {"wing": [1, 2]}}, "points.wing"),
+    ({"points": {"head": [1e6, 2]}}, "points.head"),
+    ({"points": {}, "boxes": {"tail": [[0, 0]] * 4}}, "boxes.tail"),
+    ({"points": {}, "image": "../secret.txt"}, "image"),
+])
+def test_bad_edit_refused_file_unchanged(client, sample, frame, field):
+    before = (sample / "drawing.json").read_bytes()
+    r = put_frames(client, {"5": frame})
+    assert r.status_code == 422
+    err = r.json()
+    assert err["frame"] == 5 and err["field"] == field and err["source"].endswith("drawing.json")
+    assert "drawing.json: frame 5: field" in err["error"]
+    assert (sample / "drawing.json").read_bytes() == before
+    assert client.get("/api/drawing").json() == json.loads(before)
+
+
+def test_bad_json_and_bad_frame(client, sample):
+    before = (sample / "drawing.json").read_bytes()
+    r = client.put("/api/frames", content=b'{"frames": {"0": {"points": {"head": [NaN, 1]}}}}', headers=JSON)
+    assert r.status_code == 400
+    assert client.put("/api/frames", content=b"{not json", headers=JSON).status_code == 400
+    r = put_frames(client, {"480": {"points": {}}})
+    assert r.status_code == 422 and "no frame 480" in r.json()["error"]
+    assert (sample / "drawing.json").read_bytes() == before
+
+
+def test_new_drawing_from_a_folder(tmp_path):
+    from PIL import Image
+
+    folder = tmp_path / "shots"
+    folder.mkdir()
+    for i in range(3):
+        Image.new("RGB", (64, 48), "white").save(folder / f"f{i:02d}.png")
+    app = create_app(folder, folder / "drawing.json", fps=12, markers=parse_markers("pelvis,head,neck"))
+    with TestClient(app, base_url=BASE) as c:
+        assert not (folder / "drawing.json").exists()
+        doc = c.get("/api/drawing").json()
+        assert doc["image_size"] == [64, 48] and doc["fps"] == 12 and doc["markers"] == ["pelvis", "neck", "head"]
+        assert [f["image"] for f in doc["frames"]] == ["f00.png", "f01.png", "f02.png"]
+        assert c.get("/api/session").json()["drawing_exists"] is False
+        assert put_frames(c, {"1": {"points": {"head": [5, 6]}}}).status_code == 200
+    saved = json.loads((folder / "drawing.json").read_text())
+    assert saved["frames"][1]["points"] == {"head": [5.0, 6.0]} and saved["frames"][0]["points"] == {}
+    from celproxy.io.drawing_json import read_drawing
+
+    assert read_drawing(folder / "drawing.json").n_frames == 3
+
+
+def test_folder_without_images(tmp_path):
+    with pytest.raises(InputError, match="no frame images"):
+        create_app(tmp_path, tmp_path / "drawing.json")
+    with pytest.raises(InputError, match="unknown marker"):
+        parse_markers("pelvis,tail")
+
+
+def test_interpolate_gaps():
+    frames = [{"points": {"a": [0.0, 0.0], "b": [0.0, 0.0], "c": [1.0, 1.0]}},
+              {"points": {"b": None}},
+              {"points": {"a": [5.0, 1.0]}},
+              {"points": {}},
+              {"points": {"a": [8.0, 10.0], "b": [4.0, 4.0], "c": [3.0, 3.0]}}]
+    changed = interpolate_gaps(frames, ["a", "b", "c"], 0, 4)
+    assert changed == [1, 2, 3]
+    assert frames[1]["points"]["a"] == [2.5, 0.5]           # between frame 0 and the keyed frame 2
+    assert frames[3]["points"]["a"] == [6.5, 5.5]
+    assert frames[1]["points"]["b"] is None                  # not visible: kept, and bounds no run
+    assert "b" not in frames[2]["points"] and "b" not in frames[3]["points"]
+    assert frames[2]["points"]["c"] == [2.0, 2.0]            # set on both ends: a straight line by frame
+    # a range that does not reach a second key changes nothing
+    frames2 = [{"points": {"a": [0.0, 0.0]}}, {"points": {}}, {"points": {"a": [2.0, 2.0]}}]
+    assert interpolate_gaps(frames2, ["a"], 0, 1) == []
+
+
+def test_interpolate_endpoint(client, sample):
+    doc = client.get("/api/drawing").json()
+    frames = {str(i): {"points": {}} for i in range(11, 15)}
+    assert put_frames(client, frames).status_code == 200
+    r = client.post("/api/interpolate", content=json.dumps({"start": 10, "end": 15}), headers=JSON)
+    assert r.status_code == 200 and sorted(r.json()["frames"], key=int) == ["11", "12", "13", "14"]
+    saved = json.loads((sample / "drawing.json").read_text())
+    a, b = doc["frames"][10]["points"]["l_wrist"], doc["frames"][15]["points"]["l_wrist"]
+    want = [round(a[k] + 2 / 5 * (b[k] - a[k]), 3) for k in range(2)]
+    assert saved["frames"][12]["points"]["l_wrist"] == pytest.approx(want, abs=1e-3)
+    r = client.post("/api/interpolate", content=json.dumps({"start": 15, "end": 10}), headers=JSON)
+    assert r.status_code == 422
+
+
+# ---------------------------------------------------------------------------------- view, prior, scan
+
+def test_view_sidecar(client, sample):
+    side = sample / "drawing.view.json"
+    assert client.get("/api/view").json() == {"view": None}
+    r = client.put("/api/view", content=json.dumps({"azimuth": 80.5, "elevation": 10}), headers=JSON)
+    assert r.status_code == 200
+    assert json.loads(side.read_text()) == {"format": "celproxy.view", "version": 1, "azimuth": 80.5,
+                                            "elevation": 10.0, "source": "manual"}
+    r = client.put("/api/view", content=json.dumps({"azimuth": 80, "elevation": 120}), headers=JSON)
+    assert r.status_code == 422 and r.json()["field"] == "elevation"
+    assert json.loads(side.read_text())["elevation"] == 10.0
+    assert client.request("DELETE", "/api/view", headers=JSON).status_code == 200 and not side.exists()
+
+
+def test_prior_payload(client, sample):
+    p = client.get("/api/prior").json()
+    assert p["available"] and p["name"] == "prior_walk_06_01.bvh"
+    assert len(p["points"][0]) == len(p["markers"]) == 21 and len(p["points"]) == len(p["file_frames"])
+    assert p["parents"][p["markers"].index("head")] == p["markers"].index("neck")
+    with client_for(sample, prior=False) as c:
+        p = c.get("/api/prior").json()
+        assert p["available"] is False and "--prior" in p["message"]
+        r = c.post("/api/solve", headers=JSON)
+        assert r.status_code == 422 and "--prior" in r.json()["error"]
+
+
+def test_scan_frame(client):
+    r = client.post("/api/scan/0", headers=JSON)
+    assert r.status_code == 200
+    res = r.json()
+    assert res["boxes"], res["warnings"]
+    from celproxy.core.drawing import LIMB_NAMES
+
+    for limb, quad in res["boxes"].items():
+        assert limb in LIMB_NAMES and len(quad) == 4 and all(len(c) == 2 for c in quad)
+    assert client.post("/api/scan/99", headers=JSON).status_code == 422
+
+
+# ------------------------------------------------------------------------------------------ solve
+
+def test_solve_and_review(client, sample):
+    assert client.get("/api/review").json()["solved"] is False
+    r = client.post("/api/solve", headers=JSON)
+    assert r.status_code == 202 and r.json()["state"] == "running"
+    assert client.app.state.solve.wait(120)
+    s = client.get("/api/solve").json()
+    assert s["state"] == "done", s["error"]
+    out = sample / "celproxy-out"
+    assert {"proxy.json", "proxy.glb", "report.json"} <= {p.name for p in out.iterdir()}
+    rv = client.get("/api/review").json()
+    assert rv["solved"] and rv["frames"] == 48 and len(rv["markers"]) == 21
+    errs = [e for fr in rv["error_px"] for e in fr if e is not None]
+    assert len(errs) == 48 * 21 and max(errs) < 1e-2  # level 1 is exact in the image
+    assert rv["per_marker"]["head"]["drawn_frames"] == 48
+    outline = rv["volumes"][0]["outline"][0]
+    assert len(outline) == 4 and all(c is not None and len(c) == 2 for c in outline)
+    assert client.get("/files/celproxy-out/proxy.glb").content[:4] == b"glTF"
+
+
+def test_solve_uses_a_manual_view(client, sample):
+    client.put("/api/view", content=json.dumps({"azimuth": 90, "elevation": 0}), headers=JSON)
+    client.post("/api/solve", headers=JSON)
+    assert client.app.state.solve.wait(120)
+    assert client.get("/api/solve").json()["state"] == "done"
+    view = json.loads((sample / "celproxy-out" / "proxy.json").read_text())["view"]
+    assert view["searched"] is False and view["relative_azimuth"] == pytest.approx(90.0)
+
+
+# -------------------------------------------------------------------------------------------- CLI
+
+def test_cli_bad_target(tmp_path):
+    res = CliRunner().invoke(annotate, [str(tmp_path / "nope.json"), "--no-browser"])
+    assert res.exit_code == 2 and "nope.json: file does not exist" in res.output
+    res = CliRunner().invoke(annotate, [str(tmp_path), "--no-browser", "--markers", "pelvis,wing"])
+    assert res.exit_code == 2 and "unknown marker(s) wing" in res.output
+
+
+def test_index_and_static(client):
+    r = client.get("/")
+    assert r.status_code == 200 and "importmap" in r.text
+    for path in ("/static/js/main.js", "/static/vendor/three/build/three.module.min.js",
+                 "/static/vendor/three/build/three.core.min.js",
+                 "/static/vendor/three/examples/jsm/loaders/GLTFLoader.js"):
+        assert client.get(path).status_code == 200, path
+    assert client.get("/static/../app.py").status_code == 404
