@@ -4,18 +4,12 @@ from __future__ import annotations
 
 import json
 import shutil
-import warnings
 from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
 
-with warnings.catch_warnings():
-    # Starlette >= 1.0 asks for `httpx2` behind its TestClient and warns when it falls back to `httpx`
-    # (the test extra today). Only that one warning is silenced, only for this import; once `httpx2`
-    # is a test dependency nothing is raised here.
-    warnings.filterwarnings("ignore", message=r"Using `httpx` with `starlette.testclient` is deprecated")
-    from starlette.testclient import TestClient
+from starlette.testclient import TestClient  # needs httpx2 (the test extra)
 
 from celproxy.annotate import create_app
 from celproxy.annotate.cli import annotate
@@ -311,3 +305,12 @@ def test_index_and_static(client):
                  "/static/vendor/three/examples/jsm/loaders/GLTFLoader.js"):
         assert client.get(path).status_code == 200, path
     assert client.get("/static/../app.py").status_code == 404
+
+
+def test_automatic_view(client, sample):
+    r = client.post("/api/view/auto", headers=JSON)
+    assert r.status_code == 200, r.text
+    v = r.json()
+    assert abs(v["azimuth"] - 90.0) < 15.0 and v["searched"] is True  # the sample is drawn from the side
+    assert len(v["prior_frames"]) == 48 and v["prior_frames"] == sorted(v["prior_frames"])
+    assert not (sample / "drawing.view.json").exists()  # the page stores it with PUT /api/view

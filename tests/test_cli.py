@@ -85,7 +85,20 @@ def test_demo_runs(tmp_path):
     r = run("demo", "-o", out)
     assert r.exit_code == 0, r.output
     summary = json.loads((out / "summary.json").read_text())
-    assert [s["step"] for s in summary["steps"]] == ["prior", "drawing", "synth", "align", "solve"]
+    from celproxy.blender import blender_available
+
+    steps = ["prior", "drawing", "synth", "align", "solve"]
+    if blender_available() or os.environ.get("CI"):  # CI installs Blender: the demo must simulate there
+        steps.append("simulate")
+    assert [s["step"] for s in summary["steps"]] == steps
+    if "simulate" in steps:
+        import imageio_ffmpeg
+
+        video = out / "composite" / "composite.mp4"
+        assert summary["steps"][5]["video"] == str(video)
+        assert imageio_ffmpeg.count_frames_and_secs(str(video))[0] == 48
+        assert len(list((out / "composite").glob("frame_*.png"))) == 48
+        assert (out / "sim" / "scene.blend").exists()
     assert summary["steps"][4]["reprojection_max_px"] <= 0.01
     assert (out / "solve" / "proxy.glb").stat().st_size > 1000 and (out / "solve" / "proxy.usda").exists()
     assert (out / "solve" / "skeleton.bvh").exists() and (out / "solve" / "skeleton.glb").exists()

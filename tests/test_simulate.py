@@ -188,7 +188,7 @@ def test_blender_camera_puts_each_point_on_its_drawn_marker(tmp_path, proxy, sol
 def skirt_sim(tmp_path_factory, solved):
     need_blender()
     out = tmp_path_factory.mktemp("sim") / "skirt"
-    res = run_simulate(solved, "skirt", out, samples=4, frames=[5, 30])
+    res = run_simulate(solved, "skirt", out, samples=4, frames=[5, 20, 30])
     return out, res
 
 
@@ -230,7 +230,7 @@ def test_render_passes(skirt_sim, proxy, sample_dir):
 
     out, res = skirt_sim
     sim = read_sim(out)
-    assert sim.frame_indices == (5, 30) and res.rendered == (5, 30)
+    assert sim.frame_indices == (5, 20, 30) and res.rendered == (5, 20, 30)
     assert Path(sim.scene).is_file() and sim.recipe == "skirt"
     W, H = proxy.image_size
     depths = proxy.camera.frames(proxy.n_frames).depth(proxy.points)
@@ -241,10 +241,43 @@ def test_render_passes(skirt_sim, proxy, sample_dir):
         assert beauty.shape == (H, W, 4) and mask.shape == (H, W)
         assert np.array_equal(beauty[..., 3], mask)
         assert (mask > 0).sum() > 500, "the skirt should cover part of the image"
-        assert np.array_equal(np.isfinite(depth), mask > 0), "depth must be finite exactly where the mask is set"
+        assert not np.isfinite(depth[mask == 0]).any(), "depth must be inf where nothing was rendered"
+        assert np.isfinite(depth[mask == 255]).mean() > 0.99, "depth must be finite where the skirt covers the pixel"
         # the skirt is around the hips: its depth within half a metre of the pelvis's
         pelvis_z = depths[fr.frame, proxy.markers.index("pelvis")]
         assert abs(np.median(depth[mask > 0]) - pelvis_z) < 0.5
+
+
+def test_blender_depth_is_the_proxy_cameras_z(skirt_sim, proxy):
+    """Blender's depth pass is camera-space z in metres under celproxy's camera: at the pixel each
+    skirt vertex projects to, the rendered depth is never behind the vertex, and equals it for the
+    visible ones."""
+    from celproxy.io.exr import read_depth_exr
+    from celproxy.io.sim_json import read_sim
+
+    out, _ = skirt_sim
+    V = np.load(out / "elements.npz")["skirt"]
+    cam = proxy.camera.frames(proxy.n_frames)
+    W, H = proxy.image_size
+    visible = total = 0
+    for fr in read_sim(out).frames:
+        zr = read_depth_exr(fr.depth)
+        covered = np.asarray(Image.open(fr.mask)) == 255
+        one = Camera(K=cam.K[fr.frame:fr.frame + 1], R=cam.R[fr.frame:fr.frame + 1], t=cam.t[fr.frame:fr.frame + 1],
+                     image_size=cam.image_size)
+        x = one.project(V[fr.frame][None])[0]
+        z = one.depth(V[fr.frame][None])[0]
+        i, j = np.floor(x[:, 1]).astype(int), np.floor(x[:, 0]).astype(int)
+        inside = (i >= 0) & (i < H) & (j >= 0) & (j < W)
+        i, j, z = i[inside], j[inside], z[inside]
+        seen = covered[i, j] & np.isfinite(zr[i, j])
+        # (a few vertices on the silhouette share their pixel with the skirt's far side)
+        assert (zr[i, j][seen] <= z[seen] + 0.02).mean() > 0.95, "Blender's depth puts the skirt behind its vertices"
+        close = np.abs(zr[i, j][seen] - z[seen]) < 0.01
+        visible += int(close.sum())
+        total += int(seen.sum())
+    print(f"\ndepth pass: {visible} of {total} skirt vertices (on covered pixels) within 1 cm of Blender's depth")
+    assert visible > 0.3 * total
 
 
 def test_simulate_cli_and_scene_opens_in_blender(skirt_sim, proxy):
@@ -266,3 +299,58 @@ def test_simulate_cli_and_scene_opens_in_blender(skirt_sim, proxy):
     co = from_blender(np.load(out.parent / "f30.npy"))
     V = np.load(out / "elements.npz")["skirt"][30]
     assert np.abs(co - V).max() < 1e-4
+
+
+def test_composite_of_the_skirt_keeps_the_depth_order(skirt_sim, proxy, sample_dir, tmp_path):
+    """Over the real Blender render: the drawing's lines are covered where Blender's depth pass puts the
+    skirt in front of the limb they belong to, and the composite is the drawing wherever nothing was
+    rendered. (Lines in front of an element are checked pixel-exact in test_composite.py; in this walk
+    the near arm hangs inside the skirt's flare, so few lines are clearly in front.)"""
+    from celproxy.compositing import run_composite
+    from celproxy.io.drawing_json import read_drawing
+    from celproxy.io.exr import read_depth_exr
+
+    out, _ = skirt_sim
+    comp = run_composite(sample_dir / "drawing.json", out, tmp_path / "comp", video="none")
+    drawing = read_drawing(sample_dir / "drawing.json")
+    depth = proxy.camera.frames(proxy.n_frames).depth(proxy.points)
+    W, H = drawing.image_size
+    yy, xx = np.mgrid[0:H, 0:W] + 0.5
+    counts = {"front": [0, 0], "behind": [0, 0]}  # [agree, total]
+    for f, img_path in zip(comp.frames, comp.images):
+        ink = np.asarray(Image.open(drawing.images[f]).convert("L")) < 80
+        res = np.asarray(Image.open(img_path).convert("RGB")).max(axis=2) < 120  # still dark
+        mask = np.asarray(Image.open(out / "render" / f"mask_{f + 1:04d}.png")) == 255
+        zr = read_depth_exr(out / "render" / f"depth_{f + 1:04d}.exr")
+        # each ink pixel near a limb takes the depth of the nearest limb's segment at its closest point
+        # (an independent, simple version of the drawing's depth), compared with Blender's depth
+        from celproxy.core.markers import LIMBS
+
+        best = np.full((H, W), np.inf)
+        zh = np.full((H, W), np.nan)
+        for limb in LIMBS:
+            a, b = (drawing.points[f, drawing.markers.index(m)] for m in (limb.start, limb.end))
+            if not (np.isfinite(a).all() and np.isfinite(b).all()):
+                continue
+            za, zb = (depth[f, proxy.markers.index(m)] for m in (limb.start, limb.end))
+            d = b - a
+            t = np.clip(((xx - a[0]) * d[0] + (yy - a[1]) * d[1]) / max(d @ d, 1e-9), 0, 1)
+            dist = np.hypot(xx - a[0] - t * d[0], yy - a[1] - t * d[1])
+            closer = dist < best
+            best[closer], zh[closer] = dist[closer], (za + t * (zb - za))[closer]
+        sel = ink & mask & (best <= 12.0)
+        gap = zr[sel] - zh[sel]
+        clear = np.abs(gap) >= 0.05  # too close to call: the drawing's depth is only linear along a limb
+        kept = res[sel][clear]
+        front = gap[clear] > 0
+        counts["front"][0] += int(kept[front].sum())
+        counts["front"][1] += int(front.sum())
+        counts["behind"][0] += int((~kept[~front]).sum())
+        counts["behind"][1] += int((~front).sum())
+        untouched = np.asarray(Image.open(out / "render" / f"mask_{f + 1:04d}.png")) == 0
+        src_rgb = np.asarray(Image.open(drawing.images[f]).convert("RGB"))
+        assert np.array_equal(np.asarray(Image.open(img_path).convert("RGB"))[untouched], src_rgb[untouched])
+    print(f"\ncomposite over Blender's render: lines in front of the skirt kept {counts['front'][0]}/{counts['front'][1]}, "
+          f"lines behind it covered {counts['behind'][0]}/{counts['behind'][1]}")
+    agree, total = counts["behind"]
+    assert total >= 200 and agree >= 0.95 * total

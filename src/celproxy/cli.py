@@ -416,5 +416,12 @@ def demo(output: Path) -> None:
     run_demo(output, out, _progress)
 
 
+# -------------------------------------------------------------------------------------- annotate
+
+from .annotate.cli import annotate  # noqa: E402  (the web app's command lives with the app)
+
+main.add_command(annotate)
+
+
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

@@ -25,6 +25,8 @@ from .errors import InputError
 
 __all__ = ["SimulateResult", "run_simulate", "linear_to_srgb", "passes_from_raw", "find_proxy"]
 
+#: Blender's depth value where a pixel's depth sample hit nothing.
+BLENDER_NO_HIT = 1e9
 #: Default Cycles samples per pixel: enough for a clean preview of cloth on 2 CPU cores.
 DEFAULT_SAMPLES = 16
 
@@ -63,7 +65,8 @@ def linear_to_srgb(c: np.ndarray) -> np.ndarray:
 
 def passes_from_raw(channels: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Blender's multilayer EXR channels → (beauty (H, W, 4) uint8 straight-alpha sRGB, depth (H, W)
-    float32 metres with inf where empty, mask (H, W) uint8).
+    float32 metres with inf where empty — where nothing was covered, or Blender's depth sample hit nothing —
+    mask (H, W) uint8).
 
     ``channels``: ``<layer>.Combined.{R,G,B,A}`` (linear, premultiplied) and ``<layer>.Depth.Z``.
     """
@@ -79,7 +82,9 @@ def passes_from_raw(channels: dict[str, np.ndarray]) -> tuple[np.ndarray, np.nda
     with np.errstate(invalid="ignore", divide="ignore"):
         straight = np.where(a[..., None] > 0, rgb / a[..., None], 0.0)
     beauty = np.concatenate([np.round(linear_to_srgb(straight) * 255), mask[..., None]], axis=-1).astype(np.uint8)
-    depth = np.where(mask > 0, chan("Depth.Z"), np.inf).astype(np.float32)
+    z = chan("Depth.Z")
+    # Blender writes 1e10 where its depth sample missed every surface (also at some partly covered edges)
+    depth = np.where((mask > 0) & (z < BLENDER_NO_HIT), z, np.inf).astype(np.float32)
     return beauty, depth, mask
 
 
