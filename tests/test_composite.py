@@ -24,7 +24,7 @@ from celproxy.core.drawing import DrawnSequence
 from celproxy.core.markers import LIMBS
 from celproxy.errors import InputError
 from celproxy.io.drawing_json import write_drawing
-from celproxy.io.exr import write_depth_exr
+from celproxy.io.exr import read_depth_exr, write_depth_exr
 from celproxy.io.proxy_json import write_proxy
 from celproxy.io.sim_json import SimFrame, SimRun, read_sim, sim_to_dict, write_sim
 from celproxy.proxies.model import Proxy, Volume
@@ -357,15 +357,49 @@ def test_frame_beyond_the_drawing(tmp_path):
 
 def test_wrong_render_size(tmp_path):
     drawing, sim = make_scene(tmp_path)
-    edit_sim(sim, image_size=[32, 24])
-    with pytest.raises(InputError, match=r"renders are 32x24 but the drawing .* is 64x48") as e:
+    edit_sim(sim, image_size=[40, 24])  # not a uniform fraction of 64x48
+    with pytest.raises(InputError, match=r"renders are 40x24 but the drawing .* is 64x48") as e:
         run_composite(drawing, sim, tmp_path / "out")
     assert e.value.field == "image_size"
     edit_sim(sim, image_size=[W, H])
     Image.fromarray(np.zeros((24, 32, 4), np.uint8), "RGBA").save(sim / "render" / "beauty_0001.png")
-    with pytest.raises(InputError, match=r"beauty_0001.png is 32x24 but the drawing is 64x48") as e:
+    with pytest.raises(InputError, match=r"beauty_0001.png is 32x24 but the renders are 64x48") as e:
         run_composite(drawing, sim, tmp_path / "out")
     assert e.value.frame == 0 and e.value.field == "frames[0].beauty"
+
+
+def test_renders_at_a_fraction_of_the_size_are_upscaled(tmp_path):
+    """simulate --resolution 50: half-size passes are brought to the drawing's size; away from the
+    element's edges the composite equals the full-size one."""
+    from celproxy.compositing.run import is_uniform_downscale, upscale_passes
+
+    assert is_uniform_downscale((32, 24), (64, 48)) and is_uniform_downscale((51, 38), (512, 384))
+    assert not is_uniform_downscale((40, 24), (64, 48)) and not is_uniform_downscale((128, 96), (64, 48))
+    drawing, sim = make_scene(tmp_path)
+    full = np.asarray(Image.open(run_composite(drawing, sim, tmp_path / "full", video="none").images[0]))
+    r = sim / "render"
+    beauty = np.asarray(Image.open(r / "beauty_0001.png"))
+    depth = read_depth_exr(r / "depth_0001.exr")
+    mask = np.asarray(Image.open(r / "mask_0001.png"))
+    # the same passes at half size (every other pixel: the test scene is piecewise constant)
+    Image.fromarray(np.ascontiguousarray(beauty[::2, ::2]), "RGBA").save(r / "beauty_0001.png")
+    Image.fromarray(np.ascontiguousarray(mask[::2, ::2]), "L").save(r / "mask_0001.png")
+    write_depth_exr(r / "depth_0001.exr", np.ascontiguousarray(depth[::2, ::2]))
+    edit_sim(sim, image_size=[W // 2, H // 2])
+    half = np.asarray(Image.open(run_composite(drawing, sim, tmp_path / "half", video="none").images[0]))
+    assert half.shape == full.shape
+    b2, d2, m2 = upscale_passes(beauty[::2, ::2], depth[::2, ::2], mask[::2, ::2], (W, H))
+    assert b2.shape == (H, W, 4) and d2.shape == (H, W) and m2.shape == (H, W)
+    assert np.array_equal(np.isinf(d2[::2, ::2]), np.isinf(depth[::2, ::2]))
+    edges = np.zeros((H, W), bool)  # pixels next to a change of the element's alpha or depth
+    for a in (beauty[..., 3].astype(float), np.nan_to_num(depth, posinf=99.0)):
+        g = (np.abs(np.diff(a, axis=0, prepend=a[:1])) > 0) | (np.abs(np.diff(a, axis=1, prepend=a[:, :1])) > 0)
+        edges |= g
+    from scipy.ndimage import binary_dilation
+
+    far = ~binary_dilation(edges, iterations=2)
+    assert far.mean() > 0.5
+    assert np.abs(half[far].astype(int) - full[far].astype(int)).max() <= 2
 
 
 def test_wrong_depth_map_size(tmp_path):

@@ -349,10 +349,12 @@ def _recipe_help() -> str:
 @click.argument("proxy", type=click.Path(path_type=Path))
 @click.option("--recipe", required=True, help="What to simulate: " + _recipe_help() + ".")
 @click.option("--samples", type=int, default=16, show_default=True, help="Cycles samples per pixel.")
+@click.option("--resolution", type=int, default=100, show_default=True, metavar="PERCENT",
+              help="Render at this percentage of the drawing's size (composite scales back up).")
 @click.option("--frames", "frames", metavar="A:B", help="Render only drawn frames A..B-1 (0-based; the bake covers all).")
 @click.option("--no-render", is_flag=True, help="Bake and save the scene only.")
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Output folder (replaced if celproxy wrote it).")
-def simulate(proxy: Path, recipe: str, samples: int, frames, no_render: bool, output: Path) -> None:
+def simulate(proxy: Path, recipe: str, samples: int, resolution: int, frames, no_render: bool, output: Path) -> None:
     """A Blender scene driven by the proxies of PROXY (a `celproxy solve` folder or its proxy.json).
 
     Builds the per-frame camera, the collision volumes (Blender's Collision modifier), the
@@ -371,7 +373,8 @@ def simulate(proxy: Path, recipe: str, samples: int, frames, no_render: bool, ou
         sel = list(range(a, b))
     prog, update = _stage_progress()
     with prog:
-        res = run_simulate(proxy, recipe, output, samples=samples, render=not no_render, frames=sel, progress=update)
+        res = run_simulate(proxy, recipe, output, samples=samples, resolution=resolution, render=not no_render,
+                           frames=sel, progress=update)
     for note in res.notes:
         out.print(note)
     r = f", render {sum(res.render_s) / len(res.render_s):.2f} s/frame ({len(res.rendered)} frames, {samples} samples)" if res.render_s else ""

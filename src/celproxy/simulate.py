@@ -89,11 +89,13 @@ def passes_from_raw(channels: dict[str, np.ndarray]) -> tuple[np.ndarray, np.nda
 
 
 def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathLike, *,
-                 samples: int = DEFAULT_SAMPLES, render: bool = True, frames: list[int] | None = None,
+                 samples: int = DEFAULT_SAMPLES, resolution: int = 100, render: bool = True,
+                 frames: list[int] | None = None,
                  progress: Callable[[str, int, int], None] | None = None, timeout: float = 3600) -> SimulateResult:
     """Build, bake, save and render the ``recipe``'s scene for the proxy at ``proxy_path`` into ``out``.
 
-    ``frames``: 0-based drawn frames to render (None: all). The folder ``out`` is written as a whole
+    ``frames``: 0-based drawn frames to render (None: all); ``resolution``: the renders' size in percent
+    of the drawing's (``celproxy composite`` scales them back up). The folder ``out`` is written as a whole
     (it replaces an earlier celproxy output there, never a user's folder).
     """
     from PIL import Image
@@ -113,15 +115,20 @@ def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathL
     load(recipe)  # an unknown recipe fails here, before Blender starts
     if samples < 1:
         raise InputError(f"expected at least 1 sample per pixel, got {samples}", field="samples")
+    if not 1 <= resolution <= 100:
+        raise InputError(f"expected a percentage of the drawing's size from 1 to 100, got {resolution}", field="resolution")
     if frames is not None:
         bad = [f for f in frames if not 0 <= f < proxy.n_frames]
         if bad:
             raise InputError(f"frame {bad[0]} is outside the proxy's {proxy.n_frames} frames (0-based)", field="frames")
     W, H = proxy.image_size
+    # Blender truncates each side to whole pixels
+    RW, RH = W * resolution // 100, H * resolution // 100
     with output_folder(out) as tmp:
         shutil.copyfile(src, tmp / "proxy.json")
         job = {"proxy": str(tmp / "proxy.json"), "recipe": recipe, "out": str(tmp), "samples": int(samples),
-               "render": bool(render), "render_frames": frames}
+               "render": bool(render), "render_frames": frames,
+               "resolution": int(resolution)}
         res = run_simulation_job(job, tmp, timeout=timeout, on_progress=progress)
         (tmp / "job.json").unlink()
         (tmp / "job_result.json").unlink()
@@ -131,8 +138,8 @@ def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathL
         for i in rendered:
             raw = tmp / "raw" / f"frame_{i + 1:04d}.exr"
             beauty, depth, mask = passes_from_raw(read_exr_channels(raw))
-            if beauty.shape[:2] != (H, W):
-                raise InputError(f"Blender rendered {beauty.shape[1]}x{beauty.shape[0]}, expected {W}x{H}", source=str(raw))
+            if beauty.shape[:2] != (RH, RW):
+                raise InputError(f"Blender rendered {beauty.shape[1]}x{beauty.shape[0]}, expected {RW}x{RH}", source=str(raw))
             names = {k: f"render/{k}_{i + 1:04d}.{ext}" for k, ext in (("beauty", "png"), ("depth", "exr"), ("mask", "png"))}
             (tmp / "render").mkdir(exist_ok=True)
             Image.fromarray(beauty, "RGBA").save(tmp / names["beauty"])
@@ -142,11 +149,11 @@ def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathL
         shutil.rmtree(tmp / "raw", ignore_errors=True)
         post_s = time.perf_counter() - t_post
         run = SimRun(
-            image_size=(W, H), fps=proxy.fps, depth_units="m", proxy=str(tmp / "proxy.json"),
+            image_size=(RW, RH), fps=proxy.fps, depth_units="m", proxy=str(tmp / "proxy.json"),
             frames=tuple(SimFrame(e["frame"], str(tmp / e["beauty"]), str(tmp / e["depth"]), str(tmp / e["mask"]))
                          for e in entries),
             recipe=recipe, scene=str(tmp / "scene.blend"),
-            render={"engine": "CYCLES", "device": "CPU", "samples": int(samples),
+            render={"engine": "CYCLES", "device": "CPU", "samples": int(samples), "resolution_percent": int(resolution),
                     "seconds_per_frame": res["render_s"], "passes_s": post_s},
             bake={"seconds": res["bake_s"], "seconds_per_frame": res["bake_s"] / proxy.n_frames, "build_s": res["build_s"]},
             extras={"elements_file": "elements.npz", "elements": res["elements"], "blender": res["blender"],

@@ -3,7 +3,8 @@
 Run as ``python -m celproxy.blender.simulate_job JOB.json`` by :func:`celproxy.blender.run_simulation`
 (a subprocess: ``bpy`` loads Blender's libraries, so the calling process never imports it). JOB.json
 holds ``proxy`` (path of proxy.json), ``recipe``, ``out`` (a folder), ``samples``, ``render``
-(true/false), ``render_frames`` (0-based drawn frames, or null for all). Writes into ``out``:
+(true/false), ``render_frames`` (0-based drawn frames, or null for all), ``resolution`` (percent
+of the drawing's size). Writes into ``out``:
 ``scene.blend`` (baked), ``elements.npz`` (per element, (F, V, 3) vertex positions in celproxy's
 world, metres), ``raw/frame_NNNN.exr`` (multilayer: Combined RGBA linear premultiplied, Depth Z),
 and ``job_result.json`` (timings, notes, element names, floor height).
@@ -69,7 +70,7 @@ def main(job_path: str) -> None:
     out = Path(job["out"])
     proxy = read_proxy(job["proxy"])
     t0 = time.perf_counter()
-    ctx = build_scene(proxy, samples=int(job.get("samples", 16)))
+    ctx = build_scene(proxy, samples=int(job.get("samples", 16)), resolution_percent=int(job.get("resolution", 100)))
     try:
         load(job["recipe"]).build(ctx)
     except ValueError as exc:  # the recipe cannot work with this proxy (a marker missing, ...)

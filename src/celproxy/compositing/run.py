@@ -176,9 +176,10 @@ def _validate(drawing_path: Path, sim_dir: Path, out_dir: Path):
         raise InputError(f"the drawing has {drawing.n_frames} frames but the proxy {sim.proxy} has {proxy.n_frames}; "
                          "the sim must be built from this drawing's proxy", source=str(drawing_path), field="frames")
     w, h = drawing.image_size
-    if tuple(sim.image_size) != (w, h):
+    if tuple(sim.image_size) != (w, h) and not is_uniform_downscale(tuple(sim.image_size), (w, h)):
         raise InputError(f"the renders are {sim.image_size[0]}x{sim.image_size[1]} but the drawing {drawing_path} is "
-                         f"{w}x{h}; render at the drawing's size", source=src, field="image_size")
+                         f"{w}x{h}; render at the drawing's size or a uniform fraction of it (simulate --resolution)",
+                         source=src, field="image_size")
     if tuple(proxy.image_size) != (w, h):
         raise InputError(f"the proxy is for {proxy.image_size[0]}x{proxy.image_size[1]} images but the drawing is {w}x{h}",
                          source=sim.proxy, field="image_size")
@@ -197,6 +198,43 @@ def _validate(drawing_path: Path, sim_dir: Path, out_dir: Path):
     return drawing, sim, proxy
 
 
+def is_uniform_downscale(render: tuple[int, int], drawing: tuple[int, int]) -> bool:
+    """Whether ``render`` (w, h) is ``drawing`` (w, h) scaled by one factor ≤ 1, as Blender rounds it
+    (its resolution percentage truncates each side to whole pixels)."""
+    (rw, rh), (w, h) = render, drawing
+    if not (0 < rw <= w and 0 < rh <= h):
+        return False
+    s = rw / w
+    return abs(rh - h * s) <= 1.0 + 1e-9 and abs(rw / w - rh / h) <= 1.0 / min(rw, rh)
+
+
+def upscale_passes(beauty: np.ndarray, depth: np.ndarray, eta: np.ndarray | None, size: tuple[int, int]):
+    """Render passes made at a fraction of the drawing's size, brought to ``size`` (w, h).
+
+    beauty (h', w', 4) uint8 straight alpha: resized premultiplied (bilinear), so that colour does
+    not bleed from transparent pixels; depth (h', w') float32: nearest (a depth is never averaged
+    across an edge); eta (h', w') uint8 or None: bilinear.
+    """
+    from PIL import Image
+
+    w, h = size
+
+    def resize(a: np.ndarray, resample) -> np.ndarray:
+        return np.asarray(Image.fromarray(np.ascontiguousarray(a, np.float32), "F").resize((w, h), resample))
+
+    a = beauty[..., 3].astype(np.float32) / 255.0
+    rgb = beauty[..., :3].astype(np.float32) / 255.0 * a[..., None]
+    a2 = np.clip(resize(a, Image.BILINEAR), 0.0, 1.0)
+    rgb2 = np.stack([resize(rgb[..., c], Image.BILINEAR) for c in range(3)], axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        straight = np.where(a2[..., None] > 0, rgb2 / a2[..., None], 0.0)
+    beauty2 = np.concatenate([np.clip(np.round(straight * 255), 0, 255), np.round(a2 * 255)[..., None]], axis=-1)
+    depth2 = resize(np.where(np.isfinite(depth), depth, np.float32(np.finfo(np.float32).max)), Image.NEAREST)
+    depth2 = np.where(depth2 >= np.finfo(np.float32).max, np.inf, depth2).astype(np.float32)
+    eta2 = None if eta is None else np.clip(np.round(resize(eta, Image.BILINEAR)), 0, 255).astype(np.uint8)
+    return beauty2.astype(np.uint8), depth2, eta2
+
+
 def _composite_one(drawing, sim: SimRun, proxy, k: int, settings: CompositeSettings, drawing_path: str):
     fr = sim.frames[k]
     i = fr.frame
@@ -213,26 +251,29 @@ def _composite_one(drawing, sim: SimRun, proxy, k: int, settings: CompositeSetti
             raise InputError(f"the segmentation {drawing.segmentations[i]} is {_size_of(seg)[0]}x{_size_of(seg)[1]}, "
                              f"expected {w}x{h}", source=drawing_path, frame=i, field="segmentation")
     fld = f"frames[{k}]"
+    rw, rh = sim.image_size  # the renders' size: the drawing's, or a uniform fraction of it
     beauty = _read_image(fr.beauty, source=src, frame=i, field=f"{fld}.beauty")
-    if _size_of(beauty) != (w, h):
-        raise InputError(f"the render {fr.beauty} is {_size_of(beauty)[0]}x{_size_of(beauty)[1]} but the drawing is "
-                         f"{w}x{h}; render at the drawing's size", source=src, frame=i, field=f"{fld}.beauty")
+    if _size_of(beauty) != (rw, rh):
+        raise InputError(f"the render {fr.beauty} is {_size_of(beauty)[0]}x{_size_of(beauty)[1]} but the renders are "
+                         f"{rw}x{rh} (sim.json's image_size)", source=src, frame=i, field=f"{fld}.beauty")
     if beauty.ndim != 3 or beauty.shape[2] not in (2, 4):
         raise InputError(f"the beauty pass {fr.beauty} has no alpha channel; expected RGBA (straight alpha)",
                          source=src, frame=i, field=f"{fld}.beauty")
     if beauty.shape[2] == 2:
         beauty = np.concatenate([np.repeat(beauty[..., :1], 3, axis=2), beauty[..., 1:]], axis=2)
     try:
-        depth_r = read_depth_exr(fr.depth, shape=(h, w))
+        depth_r = read_depth_exr(fr.depth, shape=(rh, rw))
     except InputError as exc:
         raise exc.with_context(frame=i, field=f"{fld}.depth") from None
     eta_r = None
     if fr.mask is not None:
         mask = _read_image(fr.mask, source=src, frame=i, field=f"{fld}.mask")
-        if _size_of(mask) != (w, h):
-            raise InputError(f"the mask {fr.mask} is {_size_of(mask)[0]}x{_size_of(mask)[1]}, expected {w}x{h}",
+        if _size_of(mask) != (rw, rh):
+            raise InputError(f"the mask {fr.mask} is {_size_of(mask)[0]}x{_size_of(mask)[1]}, expected {rw}x{rh}",
                              source=src, frame=i, field=f"{fld}.mask")
         eta_r = mask if mask.ndim == 2 else mask[..., 0]
+    if (rw, rh) != (w, h):
+        beauty, depth_r, eta_r = upscale_passes(beauty, depth_r, eta_r, (w, h))
     names, segs, deps, radii, focal = frame_limbs(proxy, drawing, i)
     hw = limb_half_widths(radii, deps, focal, settings)
     return names, composite(image, segs, deps, beauty, depth_r, eta_r=eta_r, segmentation=seg, half_widths=hw,
