@@ -54,16 +54,17 @@ def feature_columns(visible: np.ndarray, min_fraction: float = FEATURE_MIN_VISIB
 def fill_gaps(points: np.ndarray) -> np.ndarray:
     """Bridge NaN gaps of each marker by linear interpolation over frames (held at the ends).
 
-    points : (F, M, 2) float → (F, M, 2) float. A marker missing in every frame stays NaN.
+    points : (F, M, D) float (2D markers, 3D points) → the same shape. A marker missing in every frame
+    stays NaN.
     """
     out = np.array(points, dtype=float)
     F = out.shape[0]
     t = np.arange(F)
     for m in range(out.shape[1]):
-        ok = ~np.isnan(out[:, m, 0])
+        ok = ~np.isnan(out[:, m]).any(axis=-1)
         if ok.all() or not ok.any():
             continue
-        for c in range(2):
+        for c in range(out.shape[2]):
             out[:, m, c] = np.interp(t, t[ok], out[ok, m, c])
     return out
 

@@ -13,15 +13,16 @@ def unit(v: np.ndarray) -> np.ndarray:
 
 
 def fill_gaps(a: np.ndarray) -> np.ndarray:
-    """(F, 3) with NaN rows filled by linear interpolation over time (held at the ends)."""
-    a = np.array(a, float)
-    ok = np.isfinite(a).all(axis=1)
-    if not ok.any():
+    """(F, 3) trajectory with NaN frames filled by linear interpolation over time (held at the ends).
+
+    Raises ValueError (the recipe cannot be built) when no frame has the marker.
+    """
+    from ...prior.timewarp import fill_gaps as fill_tracks
+
+    out = fill_tracks(np.asarray(a, float)[:, None])[:, 0]
+    if np.isnan(out).any():
         raise ValueError("no frame has this marker")
-    idx = np.arange(len(a))
-    for j in range(a.shape[1]):
-        a[:, j] = np.interp(idx, idx[ok], a[ok, j])
-    return a
+    return out
 
 
 def body_frame(origin: np.ndarray, left: np.ndarray, right: np.ndarray, up_to: np.ndarray) -> np.ndarray:
