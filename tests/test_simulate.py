@@ -354,3 +354,22 @@ def test_composite_of_the_skirt_keeps_the_depth_order(skirt_sim, proxy, sample_d
           f"lines behind it covered {counts['behind'][0]}/{counts['behind'][1]}")
     agree, total = counts["behind"]
     assert total >= 200 and agree >= 0.95 * total
+
+
+def test_a_recipe_that_cannot_be_built_says_why(tmp_path, solved):
+    """A proxy without a pelvis (CharacterGAN imports have none): the skirt fails with the reason,
+    as one InputError, and writes nothing."""
+    need_blender()
+    doc = json.loads((solved / "proxy.json").read_text())
+    k = doc["markers"].index("pelvis")
+    doc["markers"].pop(k)
+    for key in ("points", "filled"):
+        for row in doc[key]:
+            row.pop(k)
+    doc["volumes"] = [v for v in doc["volumes"] if "pelvis" not in (v["from"], v["to"])]
+    doc["spheres"] = [s for s in doc["spheres"] if s["at"] != "pelvis"]
+    (tmp_path / "p").mkdir()
+    (tmp_path / "p" / "proxy.json").write_text(json.dumps(doc))
+    with pytest.raises(InputError, match="recipe 'skirt': the skirt needs the markers pelvis"):
+        run_simulate(tmp_path / "p", "skirt", tmp_path / "out", render=False)
+    assert not (tmp_path / "out").exists()
