@@ -22,8 +22,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import sparse
 from scipy.optimize import least_squares
-from scipy.sparse import lil_matrix
+from scipy.sparse.linalg import spsolve
 
 from ..config import CAMERA_WEIGHTS, DEFAULT_FOCAL_FACTOR, CameraWeights
 from ..core.camera import Camera, intrinsics, view_rotation
@@ -88,6 +89,70 @@ def _weak_perspective_centre(prior_i, drawn_i, R, K):
     return prior_i.mean(0) - R.T @ (z * ray)
 
 
+#: Levenberg–Marquardt of the whole-sequence solve: iterations at most, the relative decrease of the
+#: cost below which it stops, and the forward-difference step of the Jacobian (relative, with a floor).
+LM_MAX_ITERATIONS = 100
+LM_TOLERANCE = 1e-8
+LM_STEP = 1e-6
+
+
+def _whole_sequence_lm(frame_block, x0: np.ndarray, smoothness: float) -> tuple[np.ndarray, int]:
+    """Minimise Σ_i ‖frame_block(ρ_i)‖² + smoothness² Σ_i ‖ρ_{i+1} − ρ_i‖² over all ρ (F, 6).
+
+    Levenberg–Marquardt with the exact sparse step. Why not scipy's ``least_squares``: its sparse
+    trust-region step is an inexact LSMR solve, which on this problem (residuals in pixels, a very weak
+    smoothness coupling) needs many more iterations as the sequence grows — time grew like frames²
+    (48 s at 2,000 frames). Here each frame's residuals depend on its own 6 parameters only, so the
+    Jacobian is 6 forward differences over all frames at once, and JᵀJ is block-tridiagonal (6 × 6
+    blocks from the frames, the smoothness coupling neighbours): one sparse direct solve per step,
+    linear in the frames. Returns (ρ (F, 6), residual evaluations).
+    """
+    F = x0.shape[0]
+    frames = np.arange(F)
+    # the smoothness term is linear: smoothness · (D ⊗ I₆) x, D the (F−1) × F first difference
+    D = sparse.diags([-np.ones(F - 1), np.ones(F - 1)], [0, 1], shape=(max(F - 1, 0), F))
+    L = (smoothness ** 2) * sparse.kron(D.T @ D, sparse.identity(6), format="csr")
+
+    def cost_of(P, r):
+        return float(np.sum(r ** 2) + (smoothness ** 2) * np.sum(np.diff(P, axis=0) ** 2))
+
+    P = x0.copy()
+    r = frame_block(P, frames)
+    cost = cost_of(P, r)
+    nfev, lam = 1, 1e-3
+    rows = np.repeat(np.arange(6 * F).reshape(F, 6, 1), 6, axis=2)  # block-diagonal sparsity
+    cols = np.transpose(rows, (0, 2, 1))
+    for _ in range(LM_MAX_ITERATIONS):
+        J = np.empty(r.shape + (6,))  # (F, n_frame, 6): each frame's block against its own ρ
+        for c in range(6):
+            h = LM_STEP * np.maximum(1.0, np.abs(P[:, c]))
+            Ph = P.copy()
+            Ph[:, c] += h
+            J[:, :, c] = (frame_block(Ph, frames) - r) / h[:, None]
+        nfev += 6
+        JtJ = np.einsum("fra,frb->fab", J, J)
+        g = np.einsum("fra,fr->fa", J, r).ravel() + L @ P.ravel()
+        H = sparse.csr_matrix((JtJ.ravel(), (rows.ravel(), cols.ravel())), shape=(6 * F, 6 * F)) + L
+        diag = np.maximum(H.diagonal(), 1e-12)
+        improved = False
+        while lam < 1e12:
+            step = spsolve((H + sparse.diags(lam * diag)).tocsc(), -g).reshape(F, 6)
+            P_new = P + step
+            r_new = frame_block(P_new, frames)
+            nfev += 1
+            new_cost = cost_of(P_new, r_new)
+            if new_cost < cost:
+                improved = True
+                done = cost - new_cost <= LM_TOLERANCE * cost
+                P, r, cost = P_new, r_new, new_cost
+                lam = max(lam / 3.0, 1e-12)
+                break
+            lam *= 4.0
+        if not improved or done:
+            break
+    return P, nfev
+
+
 def estimate_camera(
     drawn: np.ndarray,
     prior: np.ndarray,
@@ -138,8 +203,6 @@ def estimate_camera(
 
     offsets = np.arange(-W, W + 1)
     wwin = np.where(offsets == 0, 1.0, weights.window_weight)
-    n_w = len(offsets)
-    n_frame = n_w * M * 2 + 2
 
     def frame_block(P: np.ndarray, frames: np.ndarray) -> np.ndarray:
         """Residuals (len(frames), n_frame) of the given frames' windows under their own cameras."""
@@ -158,28 +221,8 @@ def estimate_camera(
         extra = np.stack([weights.ground * np.maximum(0.0, weights.mu - P[:, 4]), weights.roll * P[:, 2]], -1)
         return np.concatenate([weights.reprojection * r, extra], axis=1)
 
-    all_frames = np.arange(F)
-
-    def residuals(x):
-        P = x.reshape(F, 6)
-        parts = [frame_block(P, all_frames).ravel()]
-        if F > 1:
-            parts.append(weights.smoothness * np.diff(P, axis=0).ravel())
-        return np.concatenate(parts)
-
     if whole_sequence:
-        n_res = F * n_frame + (6 * (F - 1) if F > 1 else 0)
-        S = lil_matrix((n_res, 6 * F), dtype=int)
-        for i in range(F):
-            S[i * n_frame:(i + 1) * n_frame, 6 * i:6 * i + 6] = 1
-        base = F * n_frame
-        for i in range(F - 1):
-            for c in range(6):
-                S[base + 6 * i + c, 6 * i + c] = 1
-                S[base + 6 * i + c, 6 * (i + 1) + c] = 1
-        sol = least_squares(residuals, x0.ravel(), jac_sparsity=S, method="trf", x_scale="jac", max_nfev=100)
-        P = sol.x.reshape(F, 6)
-        iters = int(sol.nfev)
+        P, iters = _whole_sequence_lm(frame_block, x0, weights.smoothness)
     else:
         P = np.empty((F, 6))
         iters = 0
