@@ -373,3 +373,39 @@ def test_a_recipe_that_cannot_be_built_says_why(tmp_path, solved):
     with pytest.raises(InputError, match="recipe 'skirt': the skirt needs the markers pelvis"):
         run_simulate(tmp_path / "p", "skirt", tmp_path / "out", render=False)
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("recipe", ["scarves", "balloon", "balls"])
+def test_other_recipes_bake_and_behave(recipe, tmp_path, solved, proxy):
+    """Each recipe bakes on the sample's proxy and does what it says (bake only, no render)."""
+    need_blender()
+    res = run_simulate(solved, recipe, tmp_path / recipe, render=False)
+    assert res.rendered == () and res.notes
+    E = np.load(tmp_path / recipe / "elements.npz")
+    floor = np.nanmin([np.nanmin(proxy.point(v.end)[:, 1] - v.radius[:, 1]) for v in proxy.volumes])
+    if recipe == "scarves":
+        for side in ("l", "r"):
+            V = E[f"scarf_{side}"]
+            wrist = proxy.point(f"{side}_wrist")
+            pinned = np.linalg.norm(V[:, :6].mean(axis=1) - wrist, axis=1)  # the pinned end (and its solidify copy)
+            assert pinned.max() < 0.05, f"the {side} scarf's pinned end leaves the wrist by {pinned.max():.3f} m"
+            n = V.shape[1] // 2  # the Solidify modifier appends a copy of every vertex
+            tip = V[:, n - 3:n].mean(axis=1)
+            assert np.mean(tip[:, 1] < wrist[:, 1]) > 0.75, "a scarf should mostly hang below the wrist"
+            length = 0.7 * (np.median(wrist[:, 1]) - floor)
+            assert np.linalg.norm(tip - wrist, axis=1).max() < 1.1 * length, "a scarf must not stretch"
+            assert tip[:, 1].min() > floor + 0.05, "a scarf should not drag on the ground"
+            assert np.ptp(tip - wrist, axis=0).max() > 0.1, "the scarf's free end should swing"
+    elif recipe == "balloon":
+        V = E["balloon"]
+        hand = proxy.point("r_wrist")
+        top = V[:, 50:].mean(axis=1)  # the balloon's vertices (after the string's 50)
+        rise = top[:, 1] - hand[:, 1]
+        assert rise.min() > 0.2, f"the balloon should float above the hand (lowest {rise.min():.2f} m)"
+        assert np.linalg.norm(V[:, 0] - hand, axis=1).max() < 0.02, "the string is held at the wrist"
+        assert np.linalg.norm(top - hand, axis=1).max() < 0.8 + 0.13 + 0.1, "the string does not stretch"
+    else:
+        moved = [float(np.linalg.norm(E[k][-1].mean(axis=0) - E[k][0].mean(axis=0))) for k in E.files]
+        assert len(moved) >= 2 and max(moved) > 0.2, f"no ball was kicked: {moved}"
+        for k in E.files:
+            assert E[k][..., 1].min() > floor - 0.02, f"{k} sank into the floor"

@@ -69,7 +69,8 @@ def pin_group(obj, indices, name: str = "pin"):
 
 
 def cloth_settings(obj, frames: int, *, pin: str | None = "pin", mass: float = 0.15, quality: int = 10,
-                   stiffness: float = 10.0, bending: float = 0.5, collision_distance: float = 0.01):
+                   stiffness: float = 10.0, bending: float = 0.5, collision_distance: float = 0.01,
+                   air_damping: float = 1.0):
     """A Cloth modifier on ``obj`` simulated over frames 1..F; returns the modifier."""
     mod = obj.modifiers.new("Cloth", "CLOTH")
     s = mod.settings
@@ -77,7 +78,7 @@ def cloth_settings(obj, frames: int, *, pin: str | None = "pin", mass: float = 0
     s.mass = mass
     s.tension_stiffness = s.compression_stiffness = s.shear_stiffness = stiffness
     s.bending_stiffness = bending
-    s.air_damping = 1.0
+    s.air_damping = air_damping
     if pin:
         s.vertex_group_mass = pin
     c = mod.collision_settings
