@@ -46,7 +46,7 @@ __all__ = ["STAGES", "measure", "run_speed", "main", "CAMERA_MAX_FRAMES", "LARGE
 
 STAGES: tuple[str, ...] = ("DTW", "camera estimation", "level 1", "level 2", "level 3", "export")
 #: The whole-sequence camera solve is run up to this many frames (beyond, its cost leaves the budget).
-CAMERA_MAX_FRAMES: int = 2000
+CAMERA_MAX_FRAMES: int = 20000
 #: From this many frames on, the costly baselines are skipped.
 LARGE: int = 20000
 DENSE_MAX_FRAMES: int = 200
