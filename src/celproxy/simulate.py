@@ -121,6 +121,7 @@ def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathL
         bad = [f for f in frames if not 0 <= f < proxy.n_frames]
         if bad:
             raise InputError(f"frame {bad[0]} is outside the proxy's {proxy.n_frames} frames (0-based)", field="frames")
+        frames = sorted(set(frames))
     W, H = proxy.image_size
     # Blender truncates each side to whole pixels
     RW, RH = W * resolution // 100, H * resolution // 100
@@ -133,7 +134,7 @@ def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathL
         (tmp / "job.json").unlink()
         (tmp / "job_result.json").unlink()
         rendered: list[int] = list(range(proxy.n_frames) if frames is None else frames) if render else []
-        entries = []
+        passes: list[SimFrame] = []
         t_post = time.perf_counter()
         for i in rendered:
             raw = tmp / "raw" / f"frame_{i + 1:04d}.exr"
@@ -145,13 +146,12 @@ def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathL
             Image.fromarray(beauty, "RGBA").save(tmp / names["beauty"])
             Image.fromarray(mask, "L").save(tmp / names["mask"])
             write_depth_exr(tmp / names["depth"], depth)
-            entries.append({"frame": i, **names})
+            passes.append(SimFrame(i, str(tmp / names["beauty"]), str(tmp / names["depth"]), str(tmp / names["mask"])))
         shutil.rmtree(tmp / "raw", ignore_errors=True)
         post_s = time.perf_counter() - t_post
         run = SimRun(
             image_size=(RW, RH), fps=proxy.fps, depth_units="m", proxy=str(tmp / "proxy.json"),
-            frames=tuple(SimFrame(e["frame"], str(tmp / e["beauty"]), str(tmp / e["depth"]), str(tmp / e["mask"]))
-                         for e in entries),
+            frames=tuple(passes),
             recipe=recipe, scene=str(tmp / "scene.blend"),
             render={"engine": "CYCLES", "device": "CPU", "samples": int(samples), "resolution_percent": int(resolution),
                     "seconds_per_frame": res["render_s"], "passes_s": post_s},
