@@ -24,14 +24,13 @@ per frame. Nodes (all roots of the one scene):
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 import numpy as np
 import pygltflib as gl
 from scipy.spatial.transform import Rotation
 
 from ..proxies.model import Proxy
-from .atomic import atomic_path
+from .atomic import atomic_write_bytes
 from .meshes import axis_frames, camera_to_world, continuous_quaternions, proxy_tracks, unit_cylinder, unit_sphere
 
 __all__ = ["write_proxy_glb", "build_proxy_gltf", "ZNEAR", "ZFAR", "CYLINDER_SEGMENTS"]
@@ -251,10 +250,5 @@ def write_proxy_glb(proxy: Proxy, path: str | os.PathLike) -> None:
     Raises ValueError for an inconsistent proxy (nothing is written then).
     """
     g = build_proxy_gltf(proxy)
-    with atomic_path(Path(path)) as tmp:
-        with open(tmp, "wb") as fh:
-            for chunk in g.save_to_bytes():
-                fh.write(chunk)
-            fh.flush()
-            os.fsync(fh.fileno())
+    atomic_write_bytes(path, b"".join(g.save_to_bytes()))
 

@@ -27,14 +27,13 @@ extras {"kind": "joint", "end_site": bool}.
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 import numpy as np
 import pygltflib as gl
 from scipy.spatial.transform import Rotation
 
 from ..core.motion import Motion
-from .atomic import atomic_path
+from .atomic import atomic_write_bytes
 from .gltf import _Builder
 from .meshes import axis_rotations, continuous_quaternions, unit_cylinder
 
@@ -200,9 +199,4 @@ def write_skeleton_glb(motion: Motion, path: str | os.PathLike, *, name: str = "
     (non-finite values, more than 65535 joints); nothing is written then.
     """
     g = build_skeleton_gltf(motion, name=name)
-    with atomic_path(Path(path)) as tmp:
-        with open(tmp, "wb") as fh:
-            for chunk in g.save_to_bytes():
-                fh.write(chunk)
-            fh.flush()
-            os.fsync(fh.fileno())
+    atomic_write_bytes(path, b"".join(g.save_to_bytes()))

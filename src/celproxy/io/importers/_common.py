@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -14,7 +15,7 @@ from ...config import TOL
 from ...core.drawing import DrawnSequence
 from ...errors import InputError
 
-__all__ = ["ImportResult", "check_fps", "check_image_size", "absolute", "frame_list", "resolve_image_size", "make_result"]
+__all__ = ["ImportResult", "source_file", "check_fps", "check_image_size", "absolute", "frame_list", "resolve_image_size", "make_result"]
 
 #: (width, height) in pixels.
 Size = tuple[int, int]
@@ -42,6 +43,16 @@ class ImportResult:
 # ---------------------------------------------------------------------------------------------
 # Helpers shared by the importers (defined before the importers are imported below).
 # ---------------------------------------------------------------------------------------------
+
+
+def source_file(src: str | os.PathLike, default_name: str, tool: str) -> Path:
+    """The annotation file ``src``, or ``default_name`` inside it when ``src`` is a folder."""
+    path = Path(src)
+    if path.is_dir():
+        path = path / default_name
+    if not path.is_file():
+        raise InputError(f"does not exist; expected {tool} {default_name} or its folder", source=str(path))
+    return path
 
 
 def check_fps(fps: float | None, default: float, *, source: str) -> float:

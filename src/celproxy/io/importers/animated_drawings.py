@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 
 from ...errors import InputError
-from ._common import ImportResult, absolute, check_fps, make_result, resolve_image_size
+from ._common import ImportResult, absolute, check_fps, make_result, resolve_image_size, source_file
 from ._names import assign_markers, table_lookup
 
 __all__ = ["import_animated_drawings", "JOINTS"]
@@ -35,15 +35,6 @@ JOINTS: dict[str, str] = {
 }
 
 DEFAULT_FPS = 24.0
-
-
-def _yaml_path(src: str | os.PathLike) -> Path:
-    path = Path(src)
-    if path.is_dir():
-        path = path / "char_cfg.yaml"
-    if not path.is_file():
-        raise InputError("does not exist; expected an AnimatedDrawings char_cfg.yaml or its folder", source=str(path))
-    return path
 
 
 def _load(path: Path) -> dict:
@@ -109,7 +100,7 @@ def import_animated_drawings(
     image_size : (width, height), optional
         Overrides the size of ``texture.png`` and the YAML's ``width``/``height``.
     """
-    path = _yaml_path(src)
+    path = source_file(src, "char_cfg.yaml", "an AnimatedDrawings")
     source = str(path)
     rate = check_fps(fps, DEFAULT_FPS, source=source)
     doc = _load(path)

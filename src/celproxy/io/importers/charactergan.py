@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import InputError
-from ._common import ImportResult, absolute, check_fps, make_result, resolve_image_size
+from ._common import ImportResult, absolute, check_fps, make_result, resolve_image_size, source_file
 from ._names import assign_markers, natural_key, table_lookup
 
 __all__ = ["import_charactergan", "JOINTS"]
@@ -34,15 +34,6 @@ JOINTS: dict[str, str] = {
 }
 
 DEFAULT_FPS = 12.0
-
-
-def _csv_path(src: str | os.PathLike) -> Path:
-    path = Path(src)
-    if path.is_dir():
-        path = path / "keypoints.csv"
-    if not path.is_file():
-        raise InputError("does not exist; expected a CharacterGAN keypoints.csv or its folder", source=str(path))
-    return path
 
 
 def _read_rows(path: Path) -> list[tuple[int, str, float, float, str]]:
@@ -92,7 +83,7 @@ def import_charactergan(
     image_size : (width, height), optional
         Overrides the size read from the images (needed when they are absent).
     """
-    path = _csv_path(src)
+    path = source_file(src, "keypoints.csv", "a CharacterGAN")
     source = str(path)
     rate = check_fps(fps, DEFAULT_FPS, source=source)
     rows = _read_rows(path)
