@@ -13,7 +13,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
 from . import __version__
-from .errors import CelproxyError, InputError
+from .errors import CelproxyError, InputError, Interrupted
 
 console = Console(stderr=True, highlight=False)
 out = Console(highlight=False, soft_wrap=True)
@@ -33,18 +33,48 @@ def _progress(description: str) -> Callable:
     return wrap
 
 
+def _error_line(msg: str) -> None:
+    """Print ``error: MSG`` on stderr as one plain line (the message is text, never rich markup)."""
+    from rich.markup import escape
+
+    one = " ".join(str(msg).split())  # one line, whatever the message holds
+    console.print(f"[bold red]error:[/] {escape(one)}", markup=True, highlight=False, soft_wrap=True)
+
+
+def _raise_interrupted(signum, _frame) -> None:
+    raise Interrupted(signum)
+
+
 class _Group(click.Group):
-    """Turns celproxy's errors into one line and exit code 2 (tracebacks with ``--debug``)."""
+    """Turns celproxy's errors into one line and exit code 2 (tracebacks with ``--debug``); SIGINT and
+    SIGTERM into one line and exit code 130 or 143, after every clean-up ran."""
 
     def invoke(self, ctx: click.Context) -> Any:
+        import signal
+
+        previous = signal.signal(signal.SIGTERM, _raise_interrupted)
         try:
             return super().invoke(ctx)
         except (CelproxyError, OSError) as exc:
             if ctx.obj and ctx.obj.get("debug"):
                 raise
-            msg = str(exc) if isinstance(exc, CelproxyError) else f"{getattr(exc, 'filename', '') or ''}: {exc.strerror or exc}"
-            console.print(f"[bold red]error:[/] {msg}", markup=True, highlight=False, soft_wrap=True)
+            _error_line(_describe(exc))
             ctx.exit(2)
+        except (KeyboardInterrupt, Interrupted) as exc:
+            signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+            _error_line(f"interrupted by {signal.Signals(signum).name}; nothing half-written was left behind")
+            ctx.exit(128 + int(signum))
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _describe(exc: BaseException) -> str:
+    """The message of a celproxy error, or of an OS error with the file it concerns."""
+    if isinstance(exc, CelproxyError):
+        return str(exc)
+    files = [f for f in (getattr(exc, "filename", None), getattr(exc, "filename2", None)) if f]
+    what = exc.strerror or str(exc)
+    return f"{' -> '.join(map(str, files))}: {what}" if files else f"{type(exc).__name__}: {what}"
 
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
@@ -109,13 +139,15 @@ def info(file: Path, as_json: bool, markers_map: Path | None) -> None:
 @click.option("--merge-distance", type=float, help="OpenPose: merge a second detection within this fraction of the person's size.")
 @click.option("--occluded", type=click.Choice(["keep", "drop"]), help="COCO: keep or drop keypoints labelled occluded (v=1).")
 @click.option("--category", help="COCO: the keypoint category (name or id) when the file has several.")
+@click.option("--force", is_flag=True, help="Overwrite OUTPUT even if it is not a celproxy drawing.")
 def import_(fmt: str, src: Path, output: Path, fps: float | None, image_size, layout: str,
             min_confidence: float | None, images_dir: Path | None, merge_distance: float | None,
-            occluded: str | None, category: str | None) -> None:
+            occluded: str | None, category: str | None, force: bool) -> None:
     """Turn annotations from another tool into a celproxy drawing (FORMAT: coco, openpose, charactergan, animated-drawings)."""
-    from .io.drawing_json import write_drawing
+    from .io.drawing_json import check_drawing_output, write_drawing
     from .io.importers import IMPORTERS
 
+    check_drawing_output(output, inputs=(src, images_dir), force=force)
     opts: dict[str, Any] = {"fps": fps, "image_size": tuple(image_size) if image_size else None}
     openpose_only = {"layout": None if layout == "auto" else layout, "min_confidence": min_confidence,
                      "images_dir": images_dir, "merge_distance": merge_distance}
@@ -148,14 +180,17 @@ def _synth_options(view, fps, twos, start, duration, size, focal, tracking, nois
                         noise_px=noise, squash=squash, seed=seed)
 
 
-def _run_synth(clip_path: Path, opts, output: Path, markers_map: Path | None = None) -> list[Path]:
+def _run_synth(clip_path: Path, opts, output: Path, markers_map: Path | None = None, force: bool = False) -> list[Path]:
     from .io.mocap import read_clip
+    from .io.outdir import check_output_folder
     from .io.synth_files import write_scene
     from .synth import make_scene
 
+    inputs = (clip_path, markers_map)
+    check_output_folder(output, inputs=inputs, force=force)
     clip = read_clip(clip_path, markers_map=markers_map)
     scene, images = make_scene(clip.markers(), clip.profile.markers, clip.motion.fps, opts)
-    return write_scene(scene, images, output, clip.name, progress=_progress("writing frames"))
+    return write_scene(scene, images, output, clip.name, progress=_progress("writing frames"), inputs=inputs, force=force)
 
 
 @main.command()
@@ -163,6 +198,7 @@ def _run_synth(clip_path: Path, opts, output: Path, markers_map: Path | None = N
 @click.option("--view", nargs=2, type=float, default=(90.0, 0.0), show_default=True, metavar="AZ EL",
               help="Degrees, relative to the character: azimuth 0 front, 90 its left side; elevation looks down.")
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Output folder (replaced if celproxy wrote it).")
+@click.option("--force", is_flag=True, help="Replace the output folder even if it holds files celproxy did not write.")
 @click.option("--fps", type=float, default=24.0, show_default=True, help="Drawing frame rate.")
 @click.option("--twos", is_flag=True, help="Animate on twos: hold each drawing two frames.")
 @click.option("--start", type=float, default=0.0, show_default=True, help="Seconds into the clip.")
@@ -174,10 +210,11 @@ def _run_synth(clip_path: Path, opts, output: Path, markers_map: Path | None = N
 @click.option("--squash", type=float, default=0.0, show_default=True, help="Squash and stretch of limbs, fraction (0.2 = ±20%).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Random seed.")
 @click.option("--markers-map", type=click.Path(path_type=Path), help="JSON/YAML {marker: joint} overrides for the rig.")
-def synth(clip: Path, view, output: Path, fps, twos, start, duration, size, focal, tracking, noise, squash, seed, markers_map) -> None:
+def synth(clip: Path, view, output: Path, force: bool, fps, twos, start, duration, size, focal, tracking, noise, squash,
+          seed, markers_map) -> None:
     """Make a synthetic drawn sequence (line art, markers, camera, ground truth) from a BVH clip."""
     opts = _synth_options(view, fps, twos, start, duration, size, focal, tracking, noise, squash, seed)
-    written = _run_synth(clip, opts, output, markers_map)
+    written = _run_synth(clip, opts, output, markers_map, force=force)
     out.print(f"wrote {output}/: " + ", ".join(p.name for p in written))
 
 
@@ -195,7 +232,9 @@ def synth(clip: Path, view, output: Path, fps, twos, start, duration, size, foca
 @click.option("--weight", "weights", multiple=True, metavar="NAME=VALUE",
               help="Override a weight of celproxy.config (e.g. smoothness=0.01, window=2, slide_smoothness=50).")
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Output folder (replaced if celproxy wrote it).")
-def align(drawing: Path, prior_path: Path, view, camera_path, focal, band, prior_range, markers_map, weights, output: Path) -> None:
+@click.option("--force", is_flag=True, help="Replace the output folder even if it holds files celproxy did not write.")
+def align(drawing: Path, prior_path: Path, view, camera_path, focal, band, prior_range, markers_map, weights, output: Path,
+          force: bool) -> None:
     """Fit the motion prior to a drawing: time warp (DTW), the view, and the camera.
 
     Writes OUTPUT/camera.json (estimated per frame, or the given one) and OUTPUT/alignment.json
@@ -204,13 +243,13 @@ def align(drawing: Path, prior_path: Path, view, camera_path, focal, band, prior
     from .io.alignment_json import write_alignment
     from .io.camera_json import write_camera
     from .io.outdir import output_folder
-
     from .tasks import run_align
 
     run = run_align(drawing, prior_path, view=view, camera_path=camera_path, focal=focal,
-                    band=band, prior_range=prior_range, markers_map=markers_map, weights=weights)
+                    band=band, prior_range=prior_range, markers_map=markers_map, weights=weights,
+                    output=output, force=force)
     al, clip, rel, first = run.alignment, run.clip, run.relative_view, run.first_frame
-    with output_folder(output) as tmp:
+    with output_folder(output, inputs=run.inputs, force=force) as tmp:
         write_camera(al.camera, tmp / "camera.json")
         write_alignment(al, tmp / "alignment.json", prior_file=clip.name, first_frame=first, relative_view=rel)
     _print_alignment(al, rel)
@@ -234,8 +273,9 @@ def align(drawing: Path, prior_path: Path, view, camera_path, focal, band, prior
               help="Level 3: more clips of the activity for the PCA subspace (repeatable; the prior is always in it).")
 @click.option("--pca-dims", default=None, metavar="P|all", help="Level 3: subspace dimensions (default 20; 'all': full space).")
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Output folder (replaced if celproxy wrote it).")
+@click.option("--force", is_flag=True, help="Replace the output folder even if it holds files celproxy did not write.")
 def solve(drawing: Path, prior_path: Path, camera_path, view, levels: str, points, focal, band, prior_range, markers_map,
-          weights, pca_set, pca_dims, output: Path) -> None:
+          weights, pca_set, pca_dims, output: Path, force: bool) -> None:
     """The whole chain: time warp, view, camera, attachment points, collision volumes, skeleton.
 
     Writes OUTPUT/proxy.json (celproxy.proxy), camera.json, alignment.json, report.json and
@@ -248,7 +288,7 @@ def solve(drawing: Path, prior_path: Path, camera_path, view, levels: str, point
     pts = tuple(x.strip() for x in points.split(",") if x.strip()) if points else None
     _, written, lines = run_solve(drawing, prior_path, output, view=view, camera_path=camera_path, levels=lv, points=pts,
                                   focal=focal, band=band, prior_range=prior_range, markers_map=markers_map, weights=weights,
-                                  pca_set=pca_set, pca_dims=pca_dims)
+                                  pca_set=pca_set, pca_dims=pca_dims, force=force)
     for line in lines:
         out.print(line)
     out.print(f"wrote {output}/: " + ", ".join(p.name for p in written))
@@ -354,7 +394,9 @@ def _recipe_help() -> str:
 @click.option("--frames", "frames", metavar="A:B", help="Render only drawn frames A..B-1 (0-based; the bake covers all).")
 @click.option("--no-render", is_flag=True, help="Bake and save the scene only.")
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Output folder (replaced if celproxy wrote it).")
-def simulate(proxy: Path, recipe: str, samples: int, resolution: int, frames, no_render: bool, output: Path) -> None:
+@click.option("--force", is_flag=True, help="Replace the output folder even if it holds files celproxy did not write.")
+def simulate(proxy: Path, recipe: str, samples: int, resolution: int, frames, no_render: bool, output: Path,
+             force: bool) -> None:
     """A Blender scene driven by the proxies of PROXY (a `celproxy solve` folder or its proxy.json).
 
     Builds the per-frame camera, the collision volumes (Blender's Collision modifier), the
@@ -374,7 +416,7 @@ def simulate(proxy: Path, recipe: str, samples: int, resolution: int, frames, no
     prog, update = _stage_progress()
     with prog:
         res = run_simulate(proxy, recipe, output, samples=samples, resolution=resolution, render=not no_render,
-                           frames=sel, progress=update)
+                           frames=sel, progress=update, force=force)
     for note in res.notes:
         out.print(note)
     r = f", render {sum(res.render_s) / len(res.render_s):.2f} s/frame ({len(res.rendered)} frames, {samples} samples)" if res.render_s else ""
@@ -388,7 +430,8 @@ def simulate(proxy: Path, recipe: str, samples: int, resolution: int, frames, no
 @click.option("--video", type=click.Choice(["mp4", "gif", "none"]), default="mp4", show_default=True,
               help="Also write the frames as a video (H.264 MP4, or a GIF).")
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Output folder (replaced if celproxy wrote it).")
-def composite(drawing: Path, sim_dir: Path, video: str, output: Path) -> None:
+@click.option("--force", is_flag=True, help="Replace the output folder even if it holds files celproxy did not write.")
+def composite(drawing: Path, sim_dir: Path, video: str, output: Path, force: bool) -> None:
     """Composite SIM_DIR's renders (from `celproxy simulate`) onto DRAWING in correct depth order.
 
     The drawing's depth comes from its limbs' markers (the proxy's depths interpolated along each
@@ -399,7 +442,8 @@ def composite(drawing: Path, sim_dir: Path, video: str, output: Path) -> None:
 
     prog, update = _stage_progress()
     with prog:
-        res = run_composite(drawing, sim_dir, output, video=video, progress=lambda d, n: update("composite", d, n))
+        res = run_composite(drawing, sim_dir, output, video=video, progress=lambda d, n: update("composite", d, n),
+                            force=force)
     for note in res.notes:
         out.print(note)
     out.print(f"composited {len(res.frames)} frames in {res.seconds_per_frame:.3f} s/frame; the drawing is behind an "
@@ -412,11 +456,12 @@ def composite(drawing: Path, sim_dir: Path, video: str, output: Path) -> None:
 @main.command()
 @click.option("-o", "--output", type=click.Path(path_type=Path), default=Path("celproxy-demo"), show_default=True,
               help="Output folder (replaced if celproxy wrote it).")
-def demo(output: Path) -> None:
+@click.option("--force", is_flag=True, help="Replace the output folder even if it holds files celproxy did not write.")
+def demo(output: Path, force: bool) -> None:
     """Run everything celproxy can do on the bundled sample (a synthetic drawn CMU walk and a CMU walk prior)."""
     from .demo import run_demo
 
-    run_demo(output, out, _progress)
+    run_demo(output, out, _progress, force=force)
 
 
 # -------------------------------------------------------------------------------------- annotate

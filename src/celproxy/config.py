@@ -13,7 +13,7 @@ from .errors import InputError
 __all__ = ["REFINE_SPANS", "REFINE_STEPS", "DEGENERATE_WARP", "SEARCH_AZIMUTHS", "SEARCH_ELEVATIONS", "SEARCH_BAND", "SEARCH_MIN_BAND", "SEARCH_SCALES",
            "SEARCH_MAX_RATE", "SEARCH_MIN_MARKERS", "REFINE_EXTRA", "REFINE_AZIMUTHS", "REFINE_ELEVATIONS",
            "REFINE_MARGIN", "REFINE_SHIFT", "SEGMENT_OVERLAP", "LB_CELLS", "SkeletonWeights", "SKELETON_WEIGHTS", "Tolerances", "TOL", "ScanSettings", "SCAN_SETTINGS", "PointWeights", "POINT_WEIGHTS", "DEFAULT_LIMB_RADII", "CameraWeights", "RegistrationWeights", "CAMERA_WEIGHTS", "REGISTRATION_WEIGHTS",
-           "DEFAULT_FOCAL_FACTOR"]
+           "DEFAULT_FOCAL_FACTOR", "OutputRules", "OUTPUT_RULES"]
 
 #: Default focal length as a multiple of the image width: a 50 mm lens on a 36 mm-wide frame.
 DEFAULT_FOCAL_FACTOR: float = 1.4
@@ -265,3 +265,18 @@ class CompositeSettings:
 
 
 COMPOSITE_SETTINGS = CompositeSettings()
+
+
+@dataclass(frozen=True)
+class OutputRules:
+    """How output folders are replaced (celproxy.io.outdir; docs/promises.md)."""
+
+    #: Seconds a run waits for another run writing the same output folder before it gives up.
+    lock_timeout_s: float = 600.0
+    #: Seconds between two tries of a lock another run holds.
+    lock_poll_s: float = 0.05
+    #: How many of a folder's foreign files an error message names.
+    foreign_listed: int = 5
+
+
+OUTPUT_RULES = OutputRules()

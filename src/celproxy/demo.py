@@ -25,7 +25,7 @@ def sample_dir() -> Path:
     return Path(str(resources.files("celproxy") / "data" / "sample"))
 
 
-def run_demo(output: Path, console, progress: Callable) -> dict:
+def run_demo(output: Path, console, progress: Callable, force: bool = False) -> dict:
     """Run the demo into ``output`` and print a summary; returns the summary."""
     from .io.atomic import atomic_write_json
     from .io.describe import describe_file
@@ -39,7 +39,7 @@ def run_demo(output: Path, console, progress: Callable) -> dict:
     summary: dict = {"sample": str(sample), "steps": []}
     console.print(f"[bold]celproxy demo[/] on the bundled sample in {sample}")
 
-    with output_folder(output) as tmp:
+    with output_folder(output, inputs=[sample], force=force) as tmp:
         # 1. the motion prior
         prior = describe_file(sample / "prior_walk_06_01.bvh")
         console.print(f"1. motion prior {Path(prior['file']).name}: {prior['frames']} frames at {prior['fps']:g} fps, "

@@ -6,7 +6,7 @@ line or frame, the field) and what was expected. The CLI prints it as one line a
 
 from __future__ import annotations
 
-__all__ = ["CelproxyError", "InputError", "EstimationError"]
+__all__ = ["CelproxyError", "InputError", "EstimationError", "Interrupted"]
 
 
 class CelproxyError(Exception):
@@ -73,3 +73,20 @@ class InputError(CelproxyError, ValueError):
 
 class EstimationError(CelproxyError):
     """A numeric step that could not produce a trustworthy result; the message says why."""
+
+
+class Interrupted(BaseException):
+    """The run was stopped by a signal (SIGINT or SIGTERM); raised from the CLI's signal handler so that
+    every ``finally`` and ``except BaseException`` clean-up runs. Not an ``Exception``: nothing swallows it.
+
+    Parameters
+    ----------
+    signum : int
+        The signal's number; the CLI exits with 128 + ``signum`` (130 for SIGINT, 143 for SIGTERM).
+    """
+
+    def __init__(self, signum: int) -> None:
+        import signal
+
+        self.signum = int(signum)
+        super().__init__(signal.Signals(self.signum).name)

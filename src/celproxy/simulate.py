@@ -91,7 +91,8 @@ def passes_from_raw(channels: dict[str, np.ndarray]) -> tuple[np.ndarray, np.nda
 def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathLike, *,
                  samples: int = DEFAULT_SAMPLES, resolution: int = 100, render: bool = True,
                  frames: list[int] | None = None,
-                 progress: Callable[[str, int, int], None] | None = None, timeout: float = 3600) -> SimulateResult:
+                 progress: Callable[[str, int, int], None] | None = None, timeout: float = 3600,
+                 force: bool = False) -> SimulateResult:
     """Build, bake, save and render the ``recipe``'s scene for the proxy at ``proxy_path`` into ``out``.
 
     ``frames``: 0-based drawn frames to render (None: all); ``resolution``: the renders' size in percent
@@ -104,10 +105,11 @@ def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathL
     from .blender.recipes import load
     from .io.sim_json import SimFrame, SimRun, write_sim
     from .io.exr import read_exr_channels, write_depth_exr
-    from .io.outdir import output_folder
+    from .io.outdir import check_output_folder, output_folder
     from .io.proxy_json import read_proxy
 
     src = find_proxy(proxy_path)
+    check_output_folder(out, inputs=[proxy_path, src], force=force)
     proxy = read_proxy(src)
     if not proxy.volumes:
         raise InputError("the proxy has no collision volumes; run `celproxy solve` with the volumes level "
@@ -125,7 +127,7 @@ def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathL
     W, H = proxy.image_size
     # Blender truncates each side to whole pixels
     RW, RH = W * resolution // 100, H * resolution // 100
-    with output_folder(out) as tmp:
+    with output_folder(out, inputs=[proxy_path, src], force=force) as tmp:
         shutil.copyfile(src, tmp / "proxy.json")
         job = {"proxy": str(tmp / "proxy.json"), "recipe": recipe, "out": str(tmp), "samples": int(samples),
                "render": bool(render), "render_frames": frames,

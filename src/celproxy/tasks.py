@@ -8,7 +8,7 @@ from pathlib import Path
 from .config import CAMERA_WEIGHTS, REGISTRATION_WEIGHTS, SKELETON_WEIGHTS, CameraWeights, RegistrationWeights
 from .errors import InputError
 from .io.camera_json import read_camera
-from .io.drawing_json import read_drawing
+from .io.drawing_json import drawing_files, read_drawing
 from .io.mocap import read_clip
 from .pipeline import align_prior
 from .synth import facing_yaw
@@ -55,10 +55,20 @@ def parse_weights(items: tuple[str, ...] | list[str] | None) -> tuple[CameraWeig
 
 def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: Path | None = None,
               focal: float | None = None, band: int | None = None, prior_range: str | None = None,
-              markers_map: Path | None = None, weights: tuple[str, ...] | None = None):
-    """Load, align (pipeline.align_prior), and return an :class:`AlignRun`."""
+              markers_map: Path | None = None, weights: tuple[str, ...] | None = None,
+              output: Path | None = None, extra_inputs: tuple = (), force: bool = False):
+    """Load, align (pipeline.align_prior), and return an :class:`AlignRun`.
+
+    ``output``: the folder the caller will write; checked against every input (``extra_inputs`` too)
+    before the fit, so a run that could not write its result fails at once.
+    """
+    from .io.outdir import check_output_folder
+
     cam_w, reg_w = parse_weights(weights)
     drawing = read_drawing(drawing_path)
+    inputs = [*drawing_files(drawing_path, drawing), prior_path, camera_path, markers_map, *extra_inputs]
+    if output is not None:
+        check_output_folder(output, inputs=inputs, force=force)
     clip = read_clip(prior_path, markers_map=markers_map)
     start, stop = parse_range(prior_range)
     start_in_clip = max(start - clip.first_frame, 0)
@@ -74,7 +84,7 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
                      view=world_view, camera=camera, focal=focal, band=band,
                      camera_weights=cam_w, registration_weights=reg_w)
     rel = ((al.view[0] - yaw + 180.0) % 360.0 - 180.0, al.view[1])
-    return AlignRun(al, clip, motion, markers, rel, clip.first_frame + start_in_clip)
+    return AlignRun(al, clip, motion, markers, rel, clip.first_frame + start_in_clip, tuple(inputs))
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,6 +99,8 @@ class AlignRun:
     markers: object
     relative_view: tuple[float, float]
     first_frame: int
+    #: Every file and folder the run read (the drawing, its images, the prior, the camera, the map).
+    inputs: tuple = ()
 
 
 
@@ -127,7 +139,7 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
               levels: tuple[str, ...] = ("points", "volumes"), points: tuple[str, ...] | None = None,
               focal: float | None = None, band: int | None = None, prior_range: str | None = None,
               markers_map: Path | None = None, weights: tuple[str, ...] | None = None,
-              pca_set: tuple[Path, ...] = (), pca_dims: str | int | None = None) -> tuple:
+              pca_set: tuple[Path, ...] = (), pca_dims: str | int | None = None, force: bool = False) -> tuple:
     """``celproxy solve``: the whole chain, written into ``output`` (replaced as a whole).
 
     Returns (SolveResult, the files written, the summary's lines).
@@ -137,23 +149,27 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
     from .io.alignment_json import view_to_dict, write_alignment
     from .io.atomic import atomic_write_json, atomic_write_text
     from .io.camera_json import write_camera
-    from .io.outdir import output_folder
+    from .io.outdir import check_output_folder, output_folder
     from .io.proxy_json import report_to_dict, write_proxy
     from .pipeline import LEVELS, solve_proxy
 
     bad = [lv for lv in levels if lv not in LEVELS]
     if bad or not levels:
         raise InputError(f"unknown level(s) {', '.join(bad) or '(none)'}; expected points, volumes or skeleton", field="levels")
+    library = Path(prior_path) if Path(prior_path).is_dir() else None
+    drawing = read_drawing(drawing_path)
+    check_output_folder(output, inputs=[*drawing_files(drawing_path, drawing), prior_path, camera_path, markers_map,
+                                        *pca_set], force=force)
     chosen = None
-    if Path(prior_path).is_dir():
+    if library is not None:
         if prior_range is not None:
             raise InputError("--prior-range needs a single clip, not a library folder", field="prior-range")
         prior_path, prior_range, chosen = choose_prior(drawing_path, prior_path)
     if "volumes" in levels and "points" not in levels:
         levels = ("points",) + tuple(levels)  # the volumes' axes are the attachment points
-    drawing = read_drawing(drawing_path)
     run = run_align(drawing_path, prior_path, view=view, camera_path=camera_path, focal=focal,
-                    band=band, prior_range=prior_range, markers_map=markers_map, weights=weights)
+                    band=band, prior_range=prior_range, markers_map=markers_map, weights=weights,
+                    output=output, extra_inputs=(library, *pca_set), force=force)
     al, clip, rel, first = run.alignment, run.clip, run.relative_view, run.first_frame
     images = masks = None
     if "volumes" in levels:
@@ -183,7 +199,7 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
         lines.insert(0, f"prior chosen from {chosen['library']}: {chosen['clip']} frames {prior_range} "
                         f"(search cost {chosen['cost']:.4f})")
     written = ["proxy.json", "camera.json", "alignment.json", "report.json", "report.txt"]
-    with output_folder(output) as tmp:
+    with output_folder(output, inputs=run.inputs, force=force) as tmp:
         write_proxy(result.proxy, tmp / "proxy.json", prior_file=clip.name, view=view_d, prior_search=chosen)
         write_camera(result.proxy.camera, tmp / "camera.json")
         write_alignment(al, tmp / "alignment.json", prior_file=clip.name, first_frame=first, relative_view=rel)

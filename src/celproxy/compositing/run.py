@@ -22,9 +22,9 @@ from ..core.camera import Camera
 from ..core.markers import LIMBS
 from ..errors import InputError
 from ..io.atomic import dumps_json
-from ..io.drawing_json import read_drawing
+from ..io.drawing_json import drawing_files, read_drawing
 from ..io.exr import read_depth_exr
-from ..io.outdir import output_folder
+from ..io.outdir import check_output_folder, output_folder
 from ..io.proxy_json import read_proxy
 from ..io.sim_json import SimRun, check_sim_files, read_sim
 from ..io.video import VIDEO_KINDS, VideoUnavailable, write_video
@@ -147,15 +147,6 @@ def frame_limbs(proxy, drawing, frame: int):
             np.asarray(radii, float).reshape(-1, 2), float(focal))
 
 
-def _inside(a: Path, b: Path) -> bool:
-    """True when ``a`` is ``b`` or a folder holding ``b``."""
-    try:
-        b.relative_to(a)
-        return True
-    except ValueError:
-        return False
-
-
 def _validate(drawing_path: Path, sim_dir: Path, out_dir: Path):
     if not sim_dir.exists():
         raise InputError("the simulation folder does not exist (write it with `celproxy simulate`)", source=str(sim_dir))
@@ -167,11 +158,6 @@ def _validate(drawing_path: Path, sim_dir: Path, out_dir: Path):
                          "`celproxy simulate` first", source=src, field="frames")
     check_sim_files(sim)
     proxy = read_proxy(sim.proxy)
-    out_abs = out_dir.absolute().resolve()
-    for p, what in ((Path(src).parent, "the simulation folder"), (drawing_path, "the drawing")):
-        if _inside(out_abs, p.absolute().resolve()):
-            raise InputError(f"the output folder would replace {what} ({p}); choose another output folder",
-                             source=str(out_dir))
     if drawing.n_frames != proxy.n_frames:
         raise InputError(f"the drawing has {drawing.n_frames} frames but the proxy {sim.proxy} has {proxy.n_frames}; "
                          "the sim must be built from this drawing's proxy", source=str(drawing_path), field="frames")
@@ -296,6 +282,7 @@ def run_composite(
     video: str = "mp4",
     progress: Callable[[int, int], None] | None = None,
     settings: CompositeSettings = COMPOSITE_SETTINGS,
+    force: bool = False,
 ) -> CompositeResult:
     """Composite the renders in ``sim_dir`` onto the drawing ``drawing_path``, into ``out_dir``.
 
@@ -316,12 +303,14 @@ def run_composite(
     if video not in VIDEO_CHOICES:
         raise ValueError(f"video must be one of {', '.join(VIDEO_CHOICES)}; got {video!r}")
     drawing_path, sim_dir, out_dir = Path(drawing_path), Path(sim_dir), Path(out_dir)
+    check_output_folder(out_dir, inputs=[drawing_path, sim_dir], force=force)
     drawing, sim, proxy = _validate(drawing_path, sim_dir, out_dir)
+    inputs = [*drawing_files(drawing_path, drawing), sim_dir, Path(sim.source), sim.proxy]
     n = len(sim.frames)
     notes: list[str] = []
     records = []
     times = []
-    with output_folder(out_dir) as tmp:
+    with output_folder(out_dir, inputs=inputs, force=force) as tmp:
         files = []
         for k, fr in enumerate(sim.frames):
             t0 = time.perf_counter()

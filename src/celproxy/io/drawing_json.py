@@ -15,7 +15,7 @@ from ..errors import InputError
 from .atomic import atomic_write_json
 from .jsonfile import as_number, as_point, check_header, load_json
 
-__all__ = ["FORMAT", "read_drawing", "drawing_from_dict", "drawing_to_dict", "write_drawing"]
+__all__ = ["FORMAT", "read_drawing", "drawing_from_dict", "drawing_to_dict", "write_drawing", "drawing_files", "check_drawing_output"]
 
 FORMAT = "celproxy.drawing"
 VERSIONS = (1,)
@@ -143,6 +143,31 @@ def drawing_to_dict(seq: DrawnSequence, base: Path | None = None) -> dict:
         "markers": list(seq.markers),
         "frames": frames,
     }
+
+
+def drawing_files(path: str | os.PathLike, seq: DrawnSequence) -> list[Path]:
+    """The drawing file and every image and segmentation file it lists: what a command reading it reads."""
+    return [Path(path)] + [Path(p) for p in (*seq.images, *seq.segmentations) if p is not None]
+
+
+def check_drawing_output(path: str | os.PathLike, *, inputs=(), force: bool = False) -> None:
+    """Refuse to write a drawing over an input of the command, a folder, or a file that is not a
+    celproxy drawing (unless ``force``): a drawing file is replaced only when celproxy wrote it."""
+    from .outdir import check_not_input
+
+    path = Path(path)
+    check_not_input(path, inputs)
+    if path.is_dir():
+        raise InputError("is a folder; the output is a drawing file (e.g. drawing.json)", source=str(path))
+    if path.exists() and not force:
+        try:
+            with open(path, "rb") as fh:
+                head = fh.read(4096)
+        except OSError as exc:
+            raise InputError(f"cannot be read to check what it is ({exc.strerror})", source=str(path)) from None
+        if f'"format": "{FORMAT}"'.encode() not in head:
+            raise InputError(f"exists and is not a celproxy drawing; choose another output file or pass --force to "
+                             "overwrite it", source=str(path))
 
 
 def write_drawing(seq: DrawnSequence, path: str | os.PathLike) -> None:

@@ -19,11 +19,11 @@ __all__ = ["write_scene"]
 
 
 def write_scene(scene: SynthScene, images: Sequence[Image.Image], out_dir: str | os.PathLike, clip: str,
-                progress: Callable | None = None) -> list[Path]:
+                progress: Callable | None = None, inputs: Sequence = (), force: bool = False) -> list[Path]:
     """Write a scene into ``out_dir`` (replaced as a whole). Returns the files written, relative."""
     out_dir = Path(out_dir)
     written: list[Path] = []
-    with output_folder(out_dir) as tmp:
+    with output_folder(out_dir, inputs=inputs, force=force) as tmp:
         (tmp / "frames").mkdir()
         names = [f"frames/{i + 1:04d}.png" for i in range(len(images))]
         it = zip(names, images)

@@ -1,0 +1,198 @@
+"""What celproxy promises about the user's files (docs/promises.md): an output folder never eats an input
+or a user's file, concurrent runs take turns, and a killed run leaves nothing half-written."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from celproxy.cli import main
+from celproxy.errors import InputError
+from celproxy.io.outdir import MARKER_FILE, foreign_files, lock_path, output_folder
+
+
+def run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+@pytest.fixture()
+def scene(sample_dir, tmp_path):
+    out = tmp_path / "scene"
+    r = run("synth", sample_dir / "truth_walk_12_01.bvh", "--duration", 0.5, "--size", 160, 120, "-o", out)
+    assert r.exit_code == 0, r.output
+    return out
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+# ------------------------------------------------------------------ 1. an output folder never holds an input
+
+@pytest.mark.parametrize("where", ["same", "parent", "images"])
+def test_solve_refuses_an_output_folder_that_holds_its_input(scene, sample_dir, where):
+    before = _tree(scene)
+    out = {"same": scene, "parent": scene.parent, "images": scene / "frames"}[where]
+    r = run("solve", scene / "drawing.json", "--prior", sample_dir / "prior_walk_06_01.bvh", "-o", out)
+    assert r.exit_code == 2, r.output
+    assert "input of this command" in r.output and len(r.output.strip().splitlines()) == 1
+    assert _tree(scene) == before  # drawing.json, frames/ and truth.json are all still there, unchanged
+
+
+def test_output_inside_an_input_folder_is_refused(sample_dir, tmp_path):
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    (lib / "walk.bvh").write_bytes((sample_dir / "prior_walk_06_01.bvh").read_bytes())
+    r = run("solve", sample_dir / "drawing.json", "--prior", lib, "-o", lib / "out")
+    assert r.exit_code == 2 and "inside an input folder" in r.output, r.output
+    assert sorted(p.name for p in lib.iterdir()) == ["walk.bvh"]
+
+
+def test_synth_refuses_to_write_over_its_clip(sample_dir, tmp_path):
+    clip = tmp_path / "c" / "clip.bvh"
+    clip.parent.mkdir()
+    clip.write_bytes((sample_dir / "truth_walk_12_01.bvh").read_bytes())
+    r = run("synth", clip, "--duration", 0.25, "-o", clip.parent)
+    assert r.exit_code == 2 and "input of this command" in r.output
+    assert [p.name for p in clip.parent.iterdir()] == ["clip.bvh"]
+
+
+# --------------------------------------------------- 2. a user's file in an earlier output folder is never lost
+
+def test_a_users_file_in_an_output_folder_is_refused_then_replaced_with_force(scene, sample_dir):
+    (scene / "my_notes.txt").write_text("mine")
+    (scene / "frames" / "extra.png").write_bytes(b"also mine")
+    args = ["synth", sample_dir / "truth_walk_12_01.bvh", "--duration", 0.25, "--size", 160, 120, "-o", scene]
+    r = run(*args)
+    assert r.exit_code == 2 and "my_notes.txt" in r.output and "frames/extra.png" in r.output, r.output
+    assert "--force" in r.output and (scene / "my_notes.txt").read_text() == "mine"
+    assert foreign_files(scene) == ["frames/extra.png", "my_notes.txt"]
+    r = run(*args, "--force")
+    assert r.exit_code == 0, r.output
+    assert not (scene / "my_notes.txt").exists() and len(list((scene / "frames").iterdir())) == 6
+
+
+def test_the_marker_lists_what_celproxy_wrote(scene):
+    doc = json.loads((scene / MARKER_FILE).read_text())
+    assert doc["format"] == "celproxy.output" and doc["version"] == 1
+    assert {"drawing.json", "camera.json", "truth.json", "frames/0001.png"} <= set(doc["files"])
+    assert foreign_files(scene) == []
+
+
+def test_an_old_marker_still_means_celproxy_wrote_the_folder(tmp_path):
+    out = tmp_path / "old"
+    out.mkdir()
+    (out / MARKER_FILE).write_text("written by celproxy; this folder may be replaced by a later run\n")
+    (out / "proxy.json").write_text("{}")
+    with output_folder(out) as tmp:
+        (tmp / "a.txt").write_text("new")
+    assert sorted(p.name for p in out.iterdir()) == [MARKER_FILE, "a.txt"]
+
+
+# ----------------------------------------------------------------- 3. concurrent writers take turns
+
+_WRITER = textwrap.dedent("""
+    import sys, time
+    from celproxy.io.outdir import output_folder
+    out, tag = sys.argv[1], sys.argv[2]
+    for k in range(8):
+        with output_folder(out) as tmp:
+            for i in range(20):
+                (tmp / f"f{i}.txt").write_text(f"{tag} {k}")
+            time.sleep(0.01)
+""")
+
+
+def test_concurrent_writers_take_turns_and_leave_nothing_behind(tmp_path):
+    out = tmp_path / "out"
+    procs = [subprocess.Popen([sys.executable, "-c", _WRITER, str(out), str(t)], stderr=subprocess.PIPE, text=True)
+             for t in range(3)]
+    errs = [p.communicate(timeout=120)[1] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0, 0], errs
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no .out.* temporaries, no .out.old.*, no lock
+    contents = {p.read_text() for p in out.glob("f*.txt")}
+    assert len(contents) == 1 and len(list(out.glob("f*.txt"))) == 20  # one writer's whole output
+    assert not lock_path(out).exists()
+
+
+def test_a_failed_replace_puts_the_earlier_output_back(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    with output_folder(out) as tmp:
+        (tmp / "a.txt").write_text("first")
+    real = os.replace
+    calls = []
+
+    def failing(src, dst):
+        calls.append((src, dst))
+        if len(calls) == 2:  # the new folder onto the path
+            raise OSError(28, "No space left on device", str(dst))
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", failing)
+    with pytest.raises(OSError):
+        with output_folder(out) as tmp:
+            (tmp / "a.txt").write_text("second")
+    monkeypatch.undo()
+    assert (out / "a.txt").read_text() == "first" and sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_an_error_inside_leaves_no_temporary(tmp_path):
+    with pytest.raises(InputError):
+        with output_folder(tmp_path / "out") as tmp:
+            (tmp / "x").write_text("half")
+            raise InputError("boom")
+    assert list(tmp_path.iterdir()) == []
+
+
+# --------------------------------------------------------- 4. SIGTERM and SIGINT: clean up, one line, 143 / 130
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_during_the_write_cleans_up_and_exits_with_one_line(sample_dir, tmp_path, sig):
+    out = tmp_path / "scene"
+    cmd = [sys.executable, "-m", "celproxy.cli", "synth", str(sample_dir / "truth_walk_12_01.bvh"), "--size", "900", "700",
+           "-o", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not any((p / "frames").exists() for p in tmp_path.glob(".scene.*")):
+        time.sleep(0.02)
+    assert proc.poll() is None, proc.communicate()
+    time.sleep(0.2)
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + sig, (stdout, stderr)
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: interrupted by " + signal.Signals(sig).name), stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+# ------------------------------------------------------------ import writes a drawing file, never a user's file
+
+def test_import_never_overwrites_its_source_or_a_users_file(tmp_path):
+    coco = tmp_path / "ann.json"
+    coco.write_text(json.dumps({
+        "images": [{"id": 1, "file_name": "a.png", "width": 100, "height": 80}],
+        "annotations": [{"image_id": 1, "category_id": 1, "keypoints": [10, 10, 2] * 17, "num_keypoints": 17}],
+        "categories": [{"id": 1, "name": "person", "keypoints": [
+            "nose", "left_eye", "right_eye", "left_ear", "right_ear", "left_shoulder", "right_shoulder", "left_elbow",
+            "right_elbow", "left_wrist", "right_wrist", "left_hip", "right_hip", "left_knee", "right_knee",
+            "left_ankle", "right_ankle"]}]}))
+    before = coco.read_bytes()
+    r = run("import", "coco", coco, "-o", coco)
+    assert r.exit_code == 2 and "input of this command" in r.output and coco.read_bytes() == before, r.output
+    notes = tmp_path / "notes.json"
+    notes.write_text('{"mine": true}')
+    r = run("import", "coco", coco, "-o", notes)
+    assert r.exit_code == 2 and "not a celproxy drawing" in r.output and notes.read_text() == '{"mine": true}'
+    r = run("import", "coco", coco, "-o", tmp_path / "d.json")
+    assert r.exit_code == 0, r.output
+    assert run("import", "coco", coco, "-o", tmp_path / "d.json").exit_code == 0  # its own drawing is replaced
+    assert run("import", "coco", coco, "-o", notes, "--force").exit_code == 0
