@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -40,8 +41,8 @@ def client(sample) -> TestClient:
         yield c
 
 
-def put_frames(client, frames: dict, **kw):
-    return client.put("/api/frames", content=json.dumps({"frames": frames}), headers=JSON, **kw)
+def put_frames(client, frames: dict, headers=None, **kw):
+    return client.put("/api/frames", content=json.dumps({"frames": frames}), headers=headers or JSON, **kw)
 
 
 # ------------------------------------------------------------------------------------- files, safety
@@ -314,3 +315,110 @@ def test_automatic_view(client, sample):
     assert abs(v["azimuth"] - 90.0) < 15.0 and v["searched"] is True  # the sample is drawn from the side
     assert len(v["prior_frames"]) == 48 and v["prior_frames"] == sorted(v["prior_frames"])
     assert not (sample / "drawing.view.json").exists()  # the page stores it with PUT /api/view
+
+
+# ----------------------------------------------------------- lost updates (issue 15, item 5)
+
+def test_a_file_changed_on_disk_is_not_overwritten(client, sample):
+    path = sample / "drawing.json"
+    assert put_frames(client, {"0": {"points": {"pelvis": [100.0, 100.0]}}}).status_code == 200
+    doc = json.loads(path.read_text())
+    doc["frames"][1]["points"]["pelvis"] = [5.0, 5.0]  # another program's edit
+    path.write_text(json.dumps(doc))
+    theirs = path.read_bytes()
+    r = put_frames(client, {"0": {"points": {"pelvis": [120.0, 100.0]}}})
+    assert r.status_code == 409 and r.json()["conflict"] is True
+    assert "another program changed the file" in r.json()["error"] and path.read_bytes() == theirs
+    # reload: the page gets the other program's drawing, and saves go on from it
+    r = client.post("/api/drawing/reload", content="{}", headers=JSON)
+    assert r.status_code == 200 and r.json()["frames"][1]["points"]["pelvis"] == [5.0, 5.0]
+    assert put_frames(client, {"0": {"points": {"pelvis": [130.0, 100.0]}}}).status_code == 200
+    saved = json.loads(path.read_text())
+    assert saved["frames"][0]["points"]["pelvis"] == [130.0, 100.0] and saved["frames"][1]["points"]["pelvis"] == [5.0, 5.0]
+
+
+def test_a_touched_file_with_the_same_bytes_is_no_conflict(client, sample):
+    path = sample / "drawing.json"
+    data = path.read_bytes()
+    path.write_bytes(data)  # new mtime, same content
+    os.utime(path, ns=(1, 1))
+    assert put_frames(client, {"0": {"points": {"pelvis": [100.0, 100.0]}}}).status_code == 200
+
+
+@pytest.mark.parametrize("damage", ["corrupt", "delete"])
+def test_a_corrupted_or_deleted_file_is_not_silently_rewritten(client, sample, damage):
+    path = sample / "drawing.json"
+    if damage == "corrupt":
+        path.write_text('{"format": "celproxy.drawing", "version": 1, "frames": [')
+    else:
+        path.unlink()
+    r = put_frames(client, {"0": {"points": {"pelvis": [100.0, 100.0]}}})
+    assert r.status_code == 409 and r.json()["conflict"] is True
+    assert ("no longer a valid drawing" if damage == "corrupt" else "was deleted") in r.json()["reason"]
+    assert (not path.exists()) if damage == "delete" else path.read_text().endswith("[")
+    r = client.post("/api/drawing/reload", content="{}", headers=JSON)
+    assert r.status_code == 422  # nothing valid to reload
+    r = client.put("/api/frames", headers=JSON,
+                   content=json.dumps({"frames": {"0": {"points": {"pelvis": [100.0, 100.0]}}}, "overwrite": True}))
+    assert r.status_code == 200 and json.loads(path.read_text())["frames"][0]["points"]["pelvis"] == [100.0, 100.0]
+
+
+# ------------------------------------------------------- origins, hosts, bad numbers (issue 15, item 12)
+
+@pytest.mark.parametrize("origin", ["http://localhost:3000", "https://127.0.0.1:8765", "https://127.0.0.1",
+                                    "http://127.0.0.1:8765.evil.com", "null", "http://127.0.0.1"])
+def test_only_the_servers_own_origin_may_write(client, sample, origin):
+    before = (sample / "drawing.json").read_bytes()
+    r = put_frames(client, {"0": {"points": {"pelvis": [1.0, 2.0]}}}, headers={**JSON, "Origin": origin})
+    assert r.status_code == 403 and (sample / "drawing.json").read_bytes() == before
+
+
+def test_the_servers_own_origins_may_write(client):
+    for origin in ("http://127.0.0.1:8765", "http://localhost:8765"):
+        r = put_frames(client, {"0": {"points": {"pelvis": [1.0, 2.0]}}}, headers={**JSON, "Origin": origin})
+        assert r.status_code == 200, origin
+
+
+@pytest.mark.parametrize("host", ["127.0.0.1:8765@evil.com", "127.0.0.1:9999", "127.0.0.1:8765:1", "127.0.0.1.evil.com",
+                                  "user@127.0.0.1:8765", " 127.0.0.1:8765", ""])
+def test_hosts_are_parsed_strictly(client, host):
+    assert client.get("/api/session", headers={"Host": host}).status_code == 400
+
+
+@pytest.mark.parametrize("name", ["Host", "Origin", "Content-Type"])
+def test_duplicate_headers_are_refused(client, sample, name):
+    value = {"Host": "127.0.0.1:8765", "Origin": "http://127.0.0.1:8765", "Content-Type": "application/json"}[name]
+    headers = [("content-type", "application/json")] if name != "Content-Type" else []
+    headers += [(name.lower(), value), (name.lower(), value)]
+    before = (sample / "drawing.json").read_bytes()
+    r = client.put("/api/frames", content=json.dumps({"frames": {}}), headers=headers)
+    assert r.status_code == 400 and (sample / "drawing.json").read_bytes() == before
+
+
+@pytest.mark.parametrize("body", [
+    '{"frames": {"0": {"points": {"pelvis": [1' + "0" * 5000 + ', 2]}}}}',
+    '{"frames": {"0": {"points": {"pelvis": [1e999, 2]}}}}',
+    '{"frames": {"0": {"points": {"pelvis": [NaN, 2]}}}}',
+    "[" * 50_000,
+    '{"frames": ' + '{"a": ' * 200 + "1" + "}" * 201,
+])
+def test_hostile_bodies_get_400(client, sample, body):
+    before = (sample / "drawing.json").read_bytes()
+    with client_for(sample, max_body=1 << 20) as c:
+        r = c.put("/api/frames", content=body, headers=JSON)
+    assert r.status_code == 400, r.text
+    assert (sample / "drawing.json").read_bytes() == before
+
+
+def test_files_dot_is_400_and_a_busy_solve_says_why(client):
+    assert client.get("/files/.").status_code == 400
+    assert client.get("/files/./").status_code == 400
+    job = client.app.state.solve
+    import threading
+    gate = threading.Event()
+    assert job.start(lambda: gate.wait(10) and [])
+    try:
+        r = client.post("/api/solve", content="{}", headers=JSON)
+        assert r.status_code == 409 and "a solve is running" in r.json()["error"]
+    finally:
+        gate.set()

@@ -470,7 +470,7 @@ def test_failure_leaves_no_output_and_foreign_folders_are_kept(tmp_path):
     (mine / "notes.txt").write_text("keep me")
     with pytest.raises(InputError, match="was not written by celproxy"):
         run_composite(drawing, sim, mine)
-    with pytest.raises(InputError, match="holds an input of this command"):
+    with pytest.raises(InputError, match="an input of this command"):
         run_composite(drawing, sim, sim)
     assert (mine / "notes.txt").read_text() == "keep me"
 

@@ -11,7 +11,7 @@ from celproxy.core.camera import Camera, intrinsics, look_at
 from celproxy.core.drawing import DrawnSequence
 from celproxy.errors import InputError
 from celproxy.io.camera_json import read_camera, write_camera
-from celproxy.io.drawing_json import read_drawing, write_drawing
+from celproxy.io.drawing_json import allow_outside_images, read_drawing, write_drawing
 
 
 def good_drawing() -> dict:
@@ -41,7 +41,11 @@ def test_drawing_round_trip(tmp_path):
     np.testing.assert_allclose(seq.boxes["l_forearm"][1], [[1, 2], [3, 4], [5, 6], [7, 8]])
     out = tmp_path / "sub" / "again.json"
     write_drawing(seq, out)
-    back = read_drawing(out)
+    with pytest.raises(InputError, match="leaves the drawing's folder") as exc:
+        read_drawing(out)  # images outside the drawing's folder need the user's say-so
+    assert exc.value.frame == 0 and exc.value.field == "image"
+    with allow_outside_images():
+        back = read_drawing(out)
     np.testing.assert_allclose(back.points, seq.points)
     assert back.images[0] == str((tmp_path / "sub" / "../frames/0001.png"))
     assert json.loads(out.read_text())["frames"][0]["image"] == "../frames/0001.png"

@@ -12,7 +12,7 @@ import yaml
 from PIL import Image
 
 from celproxy.errors import InputError
-from celproxy.io.drawing_json import read_drawing, write_drawing
+from celproxy.io.drawing_json import allow_outside_images, read_drawing, write_drawing
 from celproxy.io.importers import IMPORTERS, ImportResult
 from celproxy.io.importers.animated_drawings import import_animated_drawings
 from celproxy.io.importers.charactergan import import_charactergan
@@ -94,7 +94,8 @@ def test_watercolor_man_matches_csv_and_round_trips(tmp_path):
             assert tuple(seq.points[order.index(image), seq.column(marker[name])]) == (float(x), float(y))
     out = tmp_path / "watercolor.drawing.json"
     write_drawing(seq, out)
-    back = read_drawing(out)
+    with allow_outside_images():  # the images stay in the (read-only) shared folder
+        back = read_drawing(out)
     assert back.markers == seq.markers
     assert back.image_size == (250, 250)
     np.testing.assert_array_equal(back.points, seq.points)

@@ -196,3 +196,156 @@ def test_import_never_overwrites_its_source_or_a_users_file(tmp_path):
     assert r.exit_code == 0, r.output
     assert run("import", "coco", coco, "-o", tmp_path / "d.json").exit_code == 0  # its own drawing is replaced
     assert run("import", "coco", coco, "-o", notes, "--force").exit_code == 0
+
+
+# ------------------------------------------- 6-11. every bad input: one plain line, exit 2, nothing written
+
+def _drawing_doc(sample_dir) -> dict:
+    return json.loads((sample_dir / "drawing.json").read_text())
+
+
+def _bvh_chain(n: int) -> str:
+    t = "HIERARCHY\nROOT j0\n{\nOFFSET 0 0 0\nCHANNELS 3 Xrotation Yrotation Zrotation\n"
+    t += "".join(f"JOINT j{i}\n{{\nOFFSET 0 1 0\nCHANNELS 3 Xrotation Yrotation Zrotation\n" for i in range(1, n))
+    return t + "}\n" * n + "MOTION\nFrames: 1\nFrame Time: 0.01\n" + " ".join(["0"] * 3 * n) + "\n"
+
+
+def _one_joint_bvh(value: str = "0", frames: int = 2) -> str:
+    return ("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 3 Xrotation Yrotation Zrotation\nEnd Site\n{\nOFFSET 0 1 0\n}\n}\n"
+            f"MOTION\nFrames: {frames}\nFrame Time: 0.01\n" + f"0 {value} 0\n" * frames)
+
+
+def _hostile_drawing(sample_dir, tmp_path, change) -> Path:
+    text = change(_drawing_doc(sample_dir))
+    p = tmp_path / "d.json"
+    p.write_text(text if isinstance(text, str) else json.dumps(text))
+    for d in ("frames",):
+        if not (tmp_path / d).exists():
+            (tmp_path / d).symlink_to(sample_dir / d)
+    return p
+
+
+def _set(path, value):
+    def change(doc):
+        node = doc
+        for k in path[:-1]:
+            node = node[k]
+        node[path[-1]] = value
+        return json.dumps(doc).replace('"__BIG__"', "1" + "0" * 400)
+    return change
+
+
+HOSTILE_DRAWINGS = {
+    "400-digit coordinate": (_set(["frames", 3, "points", "pelvis", 0], "__BIG__"), "401 digits"),
+    "400-digit fps": (_set(["fps"], "__BIG__"), "401 digits"),
+    "400-digit image size": (_set(["image_size", 0], "__BIG__"), "401 digits"),
+    "5000-digit number": (lambda d: json.dumps(d).replace('"fps": 24.0', '"fps": 1' + "0" * 5000), "5001 digits"),
+    "100,000 [": (lambda d: "[" * 100_000, "nested 100000 levels"),
+    "fps 1e300": (_set(["fps"], 1e300), "expected a frame rate"),
+    "fps 1e-300": (_set(["fps"], 1e-300), "expected a frame rate"),
+    "fps 1e999": (lambda d: json.dumps(d).replace('"fps": 24.0', '"fps": 1e999'), "expected a finite number"),
+    "absolute image": (_set(["frames", 2, "image"], "/etc/passwd"), "is an absolute path"),
+    "image outside": (_set(["frames", 2, "image"], "../../etc/passwd"), "leaves the drawing's folder"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(HOSTILE_DRAWINGS))
+def test_hostile_drawings_get_one_line(sample_dir, tmp_path, case):
+    change, expected = HOSTILE_DRAWINGS[case]
+    d = _hostile_drawing(sample_dir, tmp_path, change)
+    for args in (["info", d], ["solve", d, "--prior", sample_dir / "prior_walk_06_01.bvh", "-o", tmp_path / "out"]):
+        r = run(*args)
+        lines = r.output.strip().splitlines()
+        assert r.exit_code == 2 and len(lines) == 1 and lines[0].startswith("error: "), (case, r.output)
+        assert expected in lines[0] and str(d) in lines[0], (case, lines[0])
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("case, text, expected", [
+    ("3000 nested joints", _bvh_chain(3000), "more than 1000 joints"),
+    ("500 nested joints", _bvh_chain(500), "unknown rig"),
+    ("a value of 1e308", _one_joint_bvh("1e308"), "not a finite number within"),
+    ("a 400-digit frame count", _one_joint_bvh().replace("Frames: 2", "Frames: " + "9" * 400), "expected 1 to 10^12"),
+])
+def test_hostile_bvh_get_one_line(sample_dir, tmp_path, case, text, expected):
+    p = tmp_path / "clip.bvh"
+    p.write_text(text)
+    commands = [["synth", p, "-o", tmp_path / "out"]] + ([["info", p]] if "rig" not in expected else [])
+    for args in commands:
+        r = subprocess.run([sys.executable, "-m", "celproxy.cli", *map(str, args)], capture_output=True, text=True,
+                           timeout=120)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and expected in lines[0], (case, r.stderr)
+        assert "Traceback" not in r.stderr and "Warning" not in r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_one_frame_prior_is_named_not_the_range(sample_dir, tmp_path):
+    src = (sample_dir / "prior_walk_06_01.bvh").read_text()
+    head, motion = src.split("MOTION", 1)
+    lines = motion.strip().splitlines()
+    p = tmp_path / "one.bvh"
+    p.write_text(head + "MOTION\nFrames: 1\n" + lines[1] + "\n" + lines[2] + "\n")
+    r = run("solve", sample_dir / "drawing.json", "--prior", p, "-o", tmp_path / "out")
+    assert r.exit_code == 2 and "prior-range" not in r.output and "needs at least 2" in r.output, r.output
+
+
+def test_find_prior_skips_a_fifo(sample_dir, tmp_path):
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    os.mkfifo(lib / "stuck.bvh")
+    (lib / "walk.bvh").write_bytes((sample_dir / "prior_walk_06_01.bvh").read_bytes())
+    r = subprocess.run([sys.executable, "-m", "celproxy.cli", "find-prior", str(sample_dir / "drawing.json"), str(lib),
+                        "--top", "1"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "stuck.bvh: not a regular file" in r.stdout, r.stdout + r.stderr
+    r = subprocess.run([sys.executable, "-m", "celproxy.cli", "info", str(lib / "stuck.bvh")], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 2 and "not a regular file" in r.stderr
+
+
+def test_a_camera_for_other_images_is_refused_and_a_far_one_warned(sample_dir, tmp_path):
+    cam = json.loads((sample_dir / "camera.json").read_text())
+    cam["image_size"] = [100, 100]
+    (tmp_path / "small.json").write_text(json.dumps(cam))
+    r = run("solve", sample_dir / "drawing.json", "--prior", sample_dir / "prior_walk_06_01.bvh", "--camera",
+            tmp_path / "small.json", "-o", tmp_path / "out")
+    assert r.exit_code == 2 and "the camera is for 100x100 images" in r.output and "field 'image_size'" in r.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_depth_check_reports_a_character_behind_or_far_from_the_camera():
+    import numpy as np
+
+    from celproxy.core.camera import Camera, intrinsics
+    from celproxy.pipeline import depth_check
+
+    K = intrinsics(700.0, (640, 480))
+    cam = Camera(K[None], np.eye(3)[None], np.zeros((1, 3)), (640, 480))
+    body = np.array([[[0.0, -0.9, 0.0], [0.0, 0.8, 0.0], [0.3, 0.0, 0.0]]])  # 1.7 m tall
+    drawn = cam.project(body + [0, 0, 5.0])  # drawn as seen from 5 m
+    assert depth_check(drawn, body + [0, 0, 5.0], cam) == []
+    far = depth_check(drawn, body * 1.0 + [0, 0, 7200.0], cam)
+    assert len(far) == 1 and "7200.00 m from the camera" in far[0] and "implies about 5.00 m" in far[0]
+    behind = depth_check(drawn, body + [0, 0, -100.0], cam)
+    assert len(behind) == 1 and "behind the camera" in behind[0]
+
+
+def test_messages_keep_their_brackets(tmp_path):
+    p = tmp_path / "d.json"
+    p.write_text(json.dumps({"format": "celproxy.drawing", "version": 1, "image_size": [10, 10], "fps": 24,
+                             "markers": ["pelvis"], "frames": [{"points": {"pelvis": [1, 2, 3]}}]}))
+    r = run("info", p)
+    assert r.exit_code == 2 and "expected [x, y]" in r.output, r.output
+
+
+def test_disk_full_names_the_file(tmp_path, monkeypatch):
+    from celproxy.io.atomic import atomic_write_text
+
+    def full(fd):  # a full disk shows when the data is flushed, with no file name
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(OSError) as exc:
+        atomic_write_text(tmp_path / "x.json", "{}" * 10_000)
+    monkeypatch.undo()
+    assert exc.value.filename == str(tmp_path / "x.json") and list(tmp_path.iterdir()) == []

@@ -149,7 +149,34 @@ def test_simulate_refuses_bad_input_before_blender(tmp_path, solved):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("damage, match, field", [
+    (lambda d: d["volumes"][0]["radius"][3].__setitem__(0, -0.05), "expected a radius > 0 m, found -0.05", "volumes[0].radius"),
+    (lambda d: d["spheres"][0]["radius"].__setitem__(2, None), "expected a radius > 0 m, found null", "spheres[0].radius"),
+    (lambda d: d["points"][4][0].__setitem__(1, float("nan")), "expected a finite number", "points"),
+    (lambda d: d["points"][4][0].__setitem__(1, 10 ** 400), "digits", None),
+    (lambda d: d.__setitem__("fps", 1e300), "expected a frame rate", "fps"),
+])
+def test_simulate_validates_the_proxy_like_every_command(tmp_path, solved, damage, match, field):
+    doc = json.loads((solved / "proxy.json").read_text())
+    damage(doc)
+    (tmp_path / "p").mkdir()
+    (tmp_path / "p" / "proxy.json").write_text(json.dumps(doc))  # Python writes NaN as a NaN token
+    with pytest.raises(InputError, match=match) as exc:
+        run_simulate(tmp_path / "p", "skirt", tmp_path / "out")
+    assert exc.value.field == field and exc.value.source.endswith("proxy.json")
+    assert not (tmp_path / "out").exists()
+
+
 # ---------------------------------------------------------------------------------- with Blender
+
+def test_only_what_is_rendered_is_baked(tmp_path, solved):
+    need_blender()
+    res = run_simulate(solved, "skirt", tmp_path / "out", samples=1, resolution=10, frames=[1])
+    assert res.baked == 2 and res.rendered == (1,)
+    assert np.load(tmp_path / "out" / "elements.npz")["skirt"].shape[0] == 2
+    sim = json.loads((tmp_path / "out" / "sim.json").read_text())
+    assert sim["bake"]["frames"] == 2
+
 
 def test_blender_camera_puts_each_point_on_its_drawn_marker(tmp_path, proxy, solved, sample_dir):
     """Rendering a small sphere at each level-1 point through the exported (per-frame, estimated)
@@ -188,7 +215,7 @@ def test_blender_camera_puts_each_point_on_its_drawn_marker(tmp_path, proxy, sol
 def skirt_sim(tmp_path_factory, solved):
     need_blender()
     out = tmp_path_factory.mktemp("sim") / "skirt"
-    res = run_simulate(solved, "skirt", out, samples=4, frames=[5, 20, 30])
+    res = run_simulate(solved, "skirt", out, samples=4, frames=[5, 20, 47])  # the last frame: all are baked
     return out, res
 
 
@@ -197,7 +224,7 @@ LEGS = ("l_thigh", "r_thigh", "l_shin", "r_shin", "l_foot", "r_foot")
 
 def test_skirt_stays_outside_the_legs_and_moves(skirt_sim, proxy):
     out, res = skirt_sim
-    assert res.frames == proxy.n_frames and res.bake_s > 0
+    assert res.frames == proxy.n_frames and res.baked == proxy.n_frames and res.bake_s > 0
     V = np.load(out / "elements.npz")["skirt"]
     assert V.shape[0] == proxy.n_frames and np.isfinite(V).all()
     deepest = 0.0
@@ -230,7 +257,7 @@ def test_render_passes(skirt_sim, proxy, sample_dir):
 
     out, res = skirt_sim
     sim = read_sim(out)
-    assert sim.frame_indices == (5, 20, 30) and res.rendered == (5, 20, 30)
+    assert sim.frame_indices == (5, 20, 47) and res.rendered == (5, 20, 47)
     assert Path(sim.scene).is_file() and sim.recipe == "skirt"
     W, H = proxy.image_size
     depths = proxy.camera.frames(proxy.n_frames).depth(proxy.points)

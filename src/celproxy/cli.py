@@ -79,9 +79,11 @@ def _describe(exc: BaseException) -> str:
 
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--debug", is_flag=True, help="Show full tracebacks on errors.")
+@click.option("--allow-outside-images", is_flag=True,
+              help="Let drawings name images outside their own folder (absolute paths, ../).")
 @click.version_option(__version__, prog_name="celproxy")
 @click.pass_context
-def main(ctx: click.Context, debug: bool) -> None:
+def main(ctx: click.Context, debug: bool, allow_outside_images: bool) -> None:
     """3D proxies for hand-drawn characters (Jain et al., ACM TOG 2012).
 
     Attachment points, collision volumes and a skeleton for a drawn sequence, from 2D markers, a
@@ -89,6 +91,10 @@ def main(ctx: click.Context, debug: bool) -> None:
     """
     ctx.ensure_object(dict)
     ctx.obj["debug"] = debug
+    if allow_outside_images:
+        from .io.drawing_json import ALLOW_OUTSIDE_IMAGES
+
+        ALLOW_OUTSIDE_IMAGES.set(True)
 
 
 # ------------------------------------------------------------------------------------------ info
@@ -144,7 +150,7 @@ def import_(fmt: str, src: Path, output: Path, fps: float | None, image_size, la
             min_confidence: float | None, images_dir: Path | None, merge_distance: float | None,
             occluded: str | None, category: str | None, force: bool) -> None:
     """Turn annotations from another tool into a celproxy drawing (FORMAT: coco, openpose, charactergan, animated-drawings)."""
-    from .io.drawing_json import check_drawing_output, write_drawing
+    from .io.drawing_json import check_drawing_output, images_outside, write_drawing
     from .io.importers import IMPORTERS
 
     check_drawing_output(output, inputs=(src, images_dir), force=force)
@@ -168,6 +174,11 @@ def import_(fmt: str, src: Path, output: Path, fps: float | None, image_size, la
         out.print(f"  note: {note}")
     if res.unmapped:
         out.print(f"  not mapped to a canonical marker: {', '.join(res.unmapped)}")
+    outside = images_outside(output, seq)
+    if outside:
+        out.print(f"  note: {len(outside)} images lie outside {output.absolute().parent} (e.g. {outside[0]}); commands "
+                  "that read this drawing need `celproxy --allow-outside-images ...` (or CELPROXY_ALLOW_OUTSIDE_IMAGES=1), "
+                  "or write the drawing into the images' folder", markup=False)
 
 
 # ----------------------------------------------------------------------------------------- synth
@@ -365,18 +376,40 @@ def evaluate(output: Path, quick: bool, data_dir: Path | None) -> None:
 
 # ------------------------------------------------------------------------------ simulate, composite
 
+class _LazyProgress:
+    """A rich progress display that appears with the first update (an error before any work prints
+    its one line alone); a context manager."""
+
+    def __init__(self) -> None:
+        self.prog = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                             TimeRemainingColumn(), console=console, transient=True)
+        self.started = False
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.started:
+            self.prog.stop()
+
+    def start(self) -> None:
+        if not self.started:
+            self.prog.start()
+            self.started = True
+
+
 def _stage_progress():
-    """A rich progress display for ``(stage, done, total)`` callbacks; use as a context manager."""
-    prog = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                    TimeRemainingColumn(), console=console, transient=True)
+    """A progress display for ``(stage, done, total)`` callbacks: (the context manager, the callback)."""
+    lazy = _LazyProgress()
     tasks: dict[str, Any] = {}
 
     def update(stage: str, done: int, total: int) -> None:
+        lazy.start()
         if stage not in tasks:
-            tasks[stage] = prog.add_task(stage, total=total)
-        prog.update(tasks[stage], completed=done, total=total)
+            tasks[stage] = lazy.prog.add_task(stage, total=total)
+        lazy.prog.update(tasks[stage], completed=done, total=total)
 
-    return prog, update
+    return lazy, update
 
 
 def _recipe_help() -> str:
@@ -391,7 +424,7 @@ def _recipe_help() -> str:
 @click.option("--samples", type=int, default=16, show_default=True, help="Cycles samples per pixel.")
 @click.option("--resolution", type=int, default=100, show_default=True, metavar="PERCENT",
               help="Render at this percentage of the drawing's size (composite scales back up).")
-@click.option("--frames", "frames", metavar="A:B", help="Render only drawn frames A..B-1 (0-based; the bake covers all).")
+@click.option("--frames", "frames", metavar="A:B", help="Render only drawn frames A..B-1 (0-based); the bake runs from frame 0 to B-1.")
 @click.option("--no-render", is_flag=True, help="Bake and save the scene only.")
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="Output folder (replaced if celproxy wrote it).")
 @click.option("--force", is_flag=True, help="Replace the output folder even if it holds files celproxy did not write.")
@@ -420,7 +453,7 @@ def simulate(proxy: Path, recipe: str, samples: int, resolution: int, frames, no
     for note in res.notes:
         out.print(note)
     r = f", render {sum(res.render_s) / len(res.render_s):.2f} s/frame ({len(res.rendered)} frames, {samples} samples)" if res.render_s else ""
-    out.print(f"{res.recipe}: {res.frames} frames; bake {res.bake_s / res.frames:.3f} s/frame{r}")
+    out.print(f"{res.recipe}: {res.frames} frames, {res.baked} baked; bake {res.bake_s / res.baked:.3f} s/frame{r}")
     out.print(f"wrote {output}/: scene.blend, sim.json, elements.npz, proxy.json" + (", render/" if res.rendered else ""))
 
 

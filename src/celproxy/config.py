@@ -13,7 +13,11 @@ from .errors import InputError
 __all__ = ["REFINE_SPANS", "REFINE_STEPS", "DEGENERATE_WARP", "SEARCH_AZIMUTHS", "SEARCH_ELEVATIONS", "SEARCH_BAND", "SEARCH_MIN_BAND", "SEARCH_SCALES",
            "SEARCH_MAX_RATE", "SEARCH_MIN_MARKERS", "REFINE_EXTRA", "REFINE_AZIMUTHS", "REFINE_ELEVATIONS",
            "REFINE_MARGIN", "REFINE_SHIFT", "SEGMENT_OVERLAP", "LB_CELLS", "SkeletonWeights", "SKELETON_WEIGHTS", "Tolerances", "TOL", "ScanSettings", "SCAN_SETTINGS", "PointWeights", "POINT_WEIGHTS", "DEFAULT_LIMB_RADII", "CameraWeights", "RegistrationWeights", "CAMERA_WEIGHTS", "REGISTRATION_WEIGHTS",
-           "DEFAULT_FOCAL_FACTOR", "OutputRules", "OUTPUT_RULES"]
+           "DEFAULT_FOCAL_FACTOR", "OutputRules", "OUTPUT_RULES", "PLAUSIBLE_DEPTH_RATIO", "JsonLimits", "JSON_LIMITS", "InputLimits", "INPUT_LIMITS"]
+
+#: The fitted prior's median depth may differ from the depth the drawing's size implies (focal × 3D
+#: spread / 2D spread) by at most this factor before celproxy warns (a wrong camera or a runaway fit).
+PLAUSIBLE_DEPTH_RATIO: float = 2.0
 
 #: Default focal length as a multiple of the image width: a 50 mm lens on a 36 mm-wide frame.
 DEFAULT_FOCAL_FACTOR: float = 1.4
@@ -280,3 +284,42 @@ class OutputRules:
 
 
 OUTPUT_RULES = OutputRules()
+
+
+@dataclass(frozen=True)
+class JsonLimits:
+    """What a celproxy JSON file may hold (celproxy.io.jsonfile.parse_json): bounds that keep a hostile
+    file from reaching Python's recursion or integer-digit limits, or exhausting memory."""
+
+    #: Deepest nesting of arrays and objects; the deepest format (celproxy.proxy) nests 6.
+    max_depth: int = 32
+    #: Digits of a whole number (frame counts, pixel sizes and indices need far fewer).
+    max_int_digits: int = 15
+    #: Bytes of one JSON file (a 20,000-frame drawing is about 40 MB).
+    max_bytes: int = 1 << 30
+
+
+JSON_LIMITS = JsonLimits()
+
+
+@dataclass(frozen=True)
+class InputLimits:
+    """The accepted range of numbers in input files, checked as they are read (docs/promises.md)."""
+
+    #: Frames per second of a drawing or a clip: (0, max_fps].
+    max_fps: float = 1000.0
+    #: Frames per second below which a drawing is refused (one frame a minute).
+    min_fps: float = 1.0 / 60.0
+    #: Pixels of an image side: 1..max_image_side.
+    max_image_side: int = 65536
+    #: Metres of any coordinate in a proxy, camera or clip (a km-sized scene is a unit mistake).
+    max_coordinate_m: float = 1.0e5
+    #: Joints of a BVH hierarchy.
+    max_joints: int = 1000
+    #: Bytes of a BVH file read by celproxy (a long clip is tens of MB).
+    max_bvh_bytes: int = 1 << 30
+    #: Largest magnitude of a BVH number (an offset in millimetres or an angle in degrees): 10 km in mm.
+    max_bvh_value: float = 1.0e7
+
+
+INPUT_LIMITS = InputLimits()

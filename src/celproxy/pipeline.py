@@ -12,7 +12,7 @@ from typing import Callable
 import numpy as np
 
 from .camera.estimate import CameraEstimate, estimate_camera
-from .config import (CAMERA_WEIGHTS, DEGENERATE_WARP, POINT_WEIGHTS, REFINE_SPANS, REFINE_STEPS,
+from .config import (PLAUSIBLE_DEPTH_RATIO, CAMERA_WEIGHTS, DEGENERATE_WARP, POINT_WEIGHTS, REFINE_SPANS, REFINE_STEPS,
                      REGISTRATION_WEIGHTS, SKELETON_WEIGHTS, CameraWeights, PointWeights, RegistrationWeights,
                      SkeletonWeights)
 from .core.camera import Camera, view_rotation
@@ -225,8 +225,39 @@ def align_prior(
     if F > 2 and span < DEGENERATE_WARP * drawn_span:
         notes.append(f"the time warp matched the {drawn_span:.2f} s drawing to only {span:.2f} s of the prior: "
                      "the prior's motion may not resemble the drawing's")
+    notes += depth_check(drawn, points, cam.frames(F))
     return PriorAlignment(names, final_warp, (float(view[0]), float(view[1])), mirrored, search, cam,
                           camera is None, points, xm, err, registration, estimate, tuple(notes))
+
+
+def depth_check(drawn: np.ndarray, points: np.ndarray, camera: Camera) -> list[str]:
+    """Warnings when the fitted prior is not where the drawing says it is.
+
+    ``drawn`` (F, M, 2) px, ``points`` (F, M, 3) m, ``camera`` with F frames. The depth the drawing implies
+    is the pinhole's z ≈ f · (3D spread of the markers) / (2D spread in pixels), per frame: the character
+    behind the camera, or its median depth off by more than :data:`~celproxy.config.PLAUSIBLE_DEPTH_RATIO`
+    from that, is reported with the numbers.
+    """
+    z = camera.depth(points)  # (F, M)
+    out = []
+    behind = int((np.nanmin(z, axis=1) <= 0).sum())
+    if behind:
+        out.append(f"the fitted prior lies behind the camera in {behind} of {len(z)} frames (depth down to "
+                   f"{np.nanmin(z):.2f} m): the camera or the registration is wrong")
+        return out
+    vis = np.isfinite(drawn[..., 0])
+    spread2d = np.array([np.linalg.norm(np.ptp(d[v], axis=0)) if v.sum() >= 2 else np.nan for d, v in zip(drawn, vis)])
+    spread3d = np.array([np.linalg.norm(np.ptp(p[v], axis=0)) if v.sum() >= 2 else np.nan for p, v in zip(points, vis)])
+    f = camera.K[:, 0, 0]
+    ok = np.isfinite(spread2d) & (spread2d > 1.0)
+    if not ok.any():
+        return out
+    implied = float(np.median(f[ok] * spread3d[ok] / spread2d[ok]))
+    median = float(np.median(np.nanmedian(z, axis=1)))
+    if max(median / implied, implied / median) > PLAUSIBLE_DEPTH_RATIO:
+        out.append(f"the fitted prior is {median:.2f} m from the camera but the drawing's size implies about "
+                   f"{implied:.2f} m: the camera (its focal length or position) may not be the drawing's")
+    return out
 
 
 # ------------------------------------------------------------------------------------ the proxies

@@ -33,11 +33,13 @@ DEFAULT_SAMPLES = 16
 
 @dataclass(frozen=True)
 class SimulateResult:
-    """What :func:`run_simulate` did. Times in seconds; ``render_s`` per rendered frame."""
+    """What :func:`run_simulate` did. Times in seconds; ``render_s`` per rendered frame; ``baked``: the
+    simulation was baked over drawn frames 0..baked-1 (to the last rendered frame)."""
 
     out: Path
     recipe: str
     frames: int
+    baked: int
     rendered: tuple[int, ...]
     elements: tuple[str, ...]
     bake_s: float
@@ -157,11 +159,13 @@ def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathL
             recipe=recipe, scene=str(tmp / "scene.blend"),
             render={"engine": "CYCLES", "device": "CPU", "samples": int(samples), "resolution_percent": int(resolution),
                     "seconds_per_frame": res["render_s"], "passes_s": post_s},
-            bake={"seconds": res["bake_s"], "seconds_per_frame": res["bake_s"] / proxy.n_frames, "build_s": res["build_s"]},
+            bake={"seconds": res["bake_s"], "frames": res["baked_frames"],
+                  "seconds_per_frame": res["bake_s"] / res["baked_frames"], "build_s": res["build_s"]},
             extras={"elements_file": "elements.npz", "elements": res["elements"], "blender": res["blender"],
                     "notes": res["notes"]},
         )
         write_sim(run, tmp / "sim.json")
-    return SimulateResult(out=Path(out), recipe=recipe, frames=proxy.n_frames, rendered=tuple(rendered),
+    return SimulateResult(out=Path(out), recipe=recipe, frames=proxy.n_frames, baked=res["baked_frames"],
+                          rendered=tuple(rendered),
                           elements=tuple(res["elements"]), bake_s=res["bake_s"], render_s=tuple(res["render_s"]),
                           build_s=res["build_s"], notes=tuple(res["notes"]))

@@ -73,11 +73,18 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
     start, stop = parse_range(prior_range)
     start_in_clip = max(start - clip.first_frame, 0)
     stop_in_clip = None if stop is None else stop - clip.first_frame
+    if clip.motion.n_frames < 2:
+        raise InputError(f"the clip has {clip.motion.n_frames} frame; a motion prior needs at least 2",
+                         source=str(prior_path), field="Frames")
     if start_in_clip >= clip.motion.n_frames - 1:
         raise InputError(f"--prior-range starts past the clip's {clip.motion.n_frames} frames", field="prior-range")
     motion = clip.motion.slice(start_in_clip, stop_in_clip)
     markers = motion.markers(clip.profile)
     camera = read_camera(camera_path, n_frames=drawing.n_frames) if camera_path else None
+    if camera is not None and tuple(camera.image_size) != tuple(drawing.image_size):
+        raise InputError(f"the camera is for {camera.image_size[0]}x{camera.image_size[1]} images but the drawing "
+                         f"{drawing_path} is {drawing.image_size[0]}x{drawing.image_size[1]}", source=str(camera_path),
+                         field="image_size")
     yaw = facing_yaw(markers[0], clip.profile.markers)
     world_view = None if view is None else ((view[0] + yaw + 180.0) % 360.0 - 180.0, view[1])
     al = align_prior(drawing, markers, clip.profile.markers, motion.fps, prior_root=motion.root_translation,

@@ -8,7 +8,10 @@ GET  /static/...      the page's modules, styles and vendored three.js
 GET  /files/PATH      a file inside the served folder (frame images, ``celproxy-out/proxy.glb``)
 GET  /api/session     what is open: drawing, prior, output folder, limbs, keys of the format
 GET  /api/drawing     the drawing document (``celproxy.drawing`` v1)
-PUT  /api/frames      ``{"frames": {"<i>": {"points", "boxes"}}}``: replace frames, validate, save
+PUT  /api/frames      ``{"frames": {"<i>": {"points", "boxes"}}, "overwrite": false}``: replace frames,
+                      validate, save; 409 ``{"conflict": true, "reason"}`` when another program changed,
+                      corrupted or deleted the file since it was loaded (``overwrite: true`` writes anyway)
+POST /api/drawing/reload  read the file again; returns the document (422 when it is not a valid drawing)
 POST /api/interpolate ``{"start", "end"}``: fill markers not annotated between frames where set
 POST /api/scan/<i>    the limb quadrilaterals scanned from frame i's image (not saved)
 GET  /api/prior       the prior's markers for the artist's view (``available: false`` and a hint without it)
@@ -24,8 +27,9 @@ GET  /api/review      the last solve reprojected: points, errors, volume outline
 from __future__ import annotations
 
 import json
+import math
 import threading
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 from starlette.applications import Starlette
 from starlette.requests import Request
@@ -36,8 +40,8 @@ from starlette.staticfiles import StaticFiles
 from ..core.markers import LIMBS, MARKER_PARENT
 from ..errors import InputError
 from ..io.atomic import atomic_write_json
-from ..io.jsonfile import load_json
-from .document import DrawingStore, check_view, view_sidecar
+from ..io.jsonfile import load_json, parse_json
+from .document import DiskConflict, DrawingStore, check_view, view_sidecar
 from .guard import Guard
 from .paths import OutsideRoot, relative_to_root, resolve_inside
 from .review import prior_payload, review_payload, scan_frame
@@ -59,20 +63,29 @@ class BadRequest(Exception):
         self.message = message
 
 
-def _no_constants(name: str):
-    raise BadRequest(400, f"{name} is not a number JSON allows")
-
-
 async def _json(request: Request):
     body = await request.body()
     if not body:
         return None
     try:
-        return json.loads(body, parse_constant=_no_constants)
-    except (ValueError, UnicodeDecodeError) as exc:
-        if isinstance(exc, BadRequest):
-            raise
-        raise BadRequest(400, f"request body is not JSON: {exc}") from None
+        data = parse_json(body, source="request body")
+    except InputError as exc:
+        raise BadRequest(400, str(exc)) from None
+    _finite(data)
+    return data
+
+
+def _finite(data) -> None:
+    """Refuse a request whose numbers are not finite (NaN, Infinity, 1e999): 400, before any handler."""
+    stack = [data]
+    while stack:
+        v = stack.pop()
+        if isinstance(v, float) and not math.isfinite(v):
+            raise BadRequest(400, f"{v} is not a number JSON allows")
+        if isinstance(v, dict):
+            stack.extend(v.values())
+        elif isinstance(v, list):
+            stack.extend(v)
 
 
 def _error(exc: InputError, status: int = 422) -> JSONResponse:
@@ -110,12 +123,17 @@ def create_app(root: Path, drawing_path: Path, prior: Path | None = None, *, fps
                                     status_code=403)
             except BadRequest as exc:
                 return JSONResponse({"error": exc.message}, status_code=exc.status)
+            except DiskConflict as exc:
+                return JSONResponse({"error": str(exc), "conflict": True, "reason": exc.reason, "source": exc.source},
+                                    status_code=409)
         return endpoint
 
     async def index(request: Request):
         return FileResponse(STATIC / "index.html", headers={"Cache-Control": "no-store"})
 
     async def files(request: Request):
+        if not PurePosixPath(request.path_params["path"]).parts:
+            raise BadRequest(400, "no file named: expected /files/PATH")
         path = resolve_inside(root, request.path_params["path"])
         if not path.is_file():
             return JSONResponse({"error": "not found"}, status_code=404)
@@ -138,6 +156,8 @@ def create_app(root: Path, drawing_path: Path, prior: Path | None = None, *, fps
         return JSONResponse(store.document(), headers={"Cache-Control": "no-store"})
 
     def _frames_body(body) -> dict[int, dict]:
+        if isinstance(body, dict) and not isinstance(body.get("overwrite", False), bool):
+            raise InputError("expected true or false", source=store.source, field="overwrite")
         if not isinstance(body, dict) or not isinstance(body.get("frames"), dict):
             raise InputError('expected {"frames": {"<index>": {"points": ..., "boxes": ...}}}', source=store.source,
                              field="frames")
@@ -150,9 +170,13 @@ def create_app(root: Path, drawing_path: Path, prior: Path | None = None, *, fps
         return out
 
     async def put_frames(request: Request):
-        edits = _frames_body(await _json(request))
-        saved = await _threaded(store.put_frames, edits)
+        body = await _json(request)
+        edits = _frames_body(body)
+        saved = await _threaded(store.put_frames, edits, body.get("overwrite", False))
         return JSONResponse({"frames": {str(i): f for i, f in saved.items()}})
+
+    async def reload_drawing(request: Request):
+        return JSONResponse(await _threaded(store.reload), headers={"Cache-Control": "no-store"})
 
     async def interpolate(request: Request):
         body = await _json(request)
@@ -223,7 +247,8 @@ def create_app(root: Path, drawing_path: Path, prior: Path | None = None, *, fps
         view = _stored_view()
         given = None if view is None or view["source"] != "manual" else (view["azimuth"], view["elevation"])
         if not job.start(solve_work(drawing_path, prior, out_dir, given)):
-            return JSONResponse({"error": "a solve is running", **job.status()}, status_code=409)
+            return JSONResponse({**job.status(), "error": "a solve is running; wait for it to end (GET /api/solve)"},
+                                status_code=409)
         return JSONResponse(job.status(), status_code=202)
 
     async def get_solve(request: Request):
@@ -241,6 +266,7 @@ def create_app(root: Path, drawing_path: Path, prior: Path | None = None, *, fps
         Route("/api/session", handle(session)),
         Route("/api/drawing", handle(get_drawing)),
         Route("/api/frames", handle(put_frames), methods=["PUT"]),
+        Route("/api/drawing/reload", handle(reload_drawing), methods=["POST"]),
         Route("/api/interpolate", handle(interpolate), methods=["POST"]),
         Route("/api/scan/{index:int}", handle(scan), methods=["POST"]),
         Route("/api/prior", handle(get_prior)),

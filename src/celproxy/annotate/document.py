@@ -10,7 +10,9 @@ refused with the file, frame and field named and never reaches the file.
 from __future__ import annotations
 
 import copy
+import hashlib
 import math
+import os
 import threading
 from pathlib import Path
 from typing import Any
@@ -21,7 +23,7 @@ from ..io.atomic import atomic_write_json
 from ..io.drawing_json import FORMAT, drawing_from_dict
 from ..io.jsonfile import load_json
 
-__all__ = ["IMAGE_SUFFIXES", "DrawingStore", "frame_images", "new_document", "interpolate_gaps", "parse_markers",
+__all__ = ["IMAGE_SUFFIXES", "DrawingStore", "DiskConflict", "frame_images", "new_document", "interpolate_gaps", "parse_markers",
            "VIEW_FORMAT", "view_sidecar", "check_view"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
@@ -152,8 +154,35 @@ def view_sidecar(drawing_path: Path) -> Path:
     return drawing_path.with_name(drawing_path.stem + ".view.json")
 
 
+class DiskConflict(Exception):
+    """The drawing's file is not what the page last loaded or saved: another program changed, corrupted or
+    deleted it. The page offers to reload it or to overwrite it (``reason`` says which of these happened)."""
+
+    def __init__(self, source: str, reason: str) -> None:
+        self.source = source
+        self.reason = reason
+        super().__init__(f"{source}: {reason} since this page loaded it; reload it from disk (your unsaved edits "
+                         "are lost) or overwrite it with this page's drawing")
+
+
+def _stamp(path: Path) -> tuple[int, int, str] | None:
+    """(mtime in ns, size in bytes, SHA-256) of the file at ``path``; None when there is no file."""
+    try:
+        st = os.stat(path)
+        with open(path, "rb") as fh:
+            digest = hashlib.sha256(fh.read()).hexdigest()
+    except FileNotFoundError:
+        return None
+    return st.st_mtime_ns, st.st_size, digest
+
+
 class DrawingStore:
-    """The document, its file and the lock that orders edits. Thread-safe."""
+    """The document, its file and the lock that orders edits. Thread-safe.
+
+    Every save first checks that the file is still the one last loaded or saved (its modification
+    time, size and SHA-256): a file another program changed, corrupted or deleted is not overwritten
+    unless the page asks for it (:class:`DiskConflict`).
+    """
 
     def __init__(self, path: Path, doc: dict, *, exists: bool) -> None:
         self.path = Path(path)
@@ -161,6 +190,7 @@ class DrawingStore:
         self.exists = exists
         self._lock = threading.Lock()
         self.validate(doc)
+        self._disk = _stamp(self.path) if exists else None
 
     @classmethod
     def open(cls, path: Path, *, fps: float = 24.0, markers: list[str] | None = None) -> "DrawingStore":
@@ -182,19 +212,58 @@ class DrawingStore:
         with self._lock:
             return copy.deepcopy(self._doc)
 
-    def _commit(self, doc: dict) -> None:
+    def _check_disk(self) -> None:
+        """Raise :class:`DiskConflict` when the file is not the one this store last read or wrote."""
+        now = _stamp(self.path)
+        if now == self._disk:
+            return
+        if now is None:
+            raise DiskConflict(self.source, "the file was deleted")
+        if self._disk is None:
+            raise DiskConflict(self.source, "another program created the file")
+        if now[2] == self._disk[2]:  # touched, same bytes
+            self._disk = now
+            return
+        try:
+            self.validate(load_json(self.path))
+        except InputError as exc:
+            raise DiskConflict(self.source, f"the file was changed on disk and is no longer a valid drawing "
+                                            f"({exc.message})") from None
+        raise DiskConflict(self.source, "another program changed the file")
+
+    def _commit(self, doc: dict, overwrite: bool = False) -> None:
         self.validate(doc)
+        if not overwrite:
+            self._check_disk()
         atomic_write_json(self.path, doc)
         self._doc = doc
         self.exists = True
+        self._disk = _stamp(self.path)
 
-    def save(self) -> None:
+    def save(self, overwrite: bool = False) -> None:
         """Write the document as it is (used before a solve of a drawing never saved)."""
         with self._lock:
-            self._commit(copy.deepcopy(self._doc))
+            self._commit(copy.deepcopy(self._doc), overwrite)
 
-    def put_frames(self, edits: dict[int, Any]) -> dict:
-        """Replace the editable fields of frames ``{index: {points, boxes}}``; validate; write. Returns them."""
+    def reload(self) -> dict:
+        """Read the file again (another program changed it); returns the new document.
+
+        Raises
+        ------
+        InputError
+            The file is missing or not a valid drawing (the page keeps its own document then).
+        """
+        with self._lock:
+            doc = load_json(self.path)
+            self.validate(doc)
+            self._doc, self.exists, self._disk = doc, True, _stamp(self.path)
+            return copy.deepcopy(doc)
+
+    def put_frames(self, edits: dict[int, Any], overwrite: bool = False) -> dict:
+        """Replace the editable fields of frames ``{index: {points, boxes}}``; validate; write. Returns them.
+
+        ``overwrite``: write even when the file changed on disk since it was loaded (else :class:`DiskConflict`).
+        """
         with self._lock:
             doc = copy.deepcopy(self._doc)
             n = len(doc["frames"])
@@ -212,7 +281,7 @@ class DrawingStore:
                 new.update({k: frame[k] for k in EDITABLE if k in frame})
                 new.setdefault("points", {})
                 doc["frames"][i] = _clean_frame(new)
-            self._commit(doc)
+            self._commit(doc, overwrite)
             return {i: copy.deepcopy(doc["frames"][i]) for i in edits}
 
     def interpolate(self, start: int, end: int) -> dict:

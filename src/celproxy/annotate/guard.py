@@ -1,26 +1,34 @@
 """Request guards of the annotate server (pure ASGI middleware).
 
-- Host: only ``127.0.0.1``, ``localhost`` (any port): a page on another site that resolves its own
-  name to 127.0.0.1 (DNS rebinding) is refused with 400.
+- Headers: a request with two ``Host``, ``Origin`` or ``Content-Type`` headers is refused (400).
+- Host: exactly ``127.0.0.1`` or ``localhost``, with no port or the server's own port, nothing else
+  (``127.0.0.1:PORT@evil.com`` is refused): a page on another site that resolves its own name to
+  127.0.0.1 (DNS rebinding) is refused with 400.
 - Writes (POST, PUT, DELETE): ``Content-Type: application/json`` required (415), which a cross-site
   form cannot send without a CORS preflight the server never grants; an ``Origin`` other than the
-  server's own host is refused (403).
+  server's own, exactly (``http``, a loopback host, the server's port), is refused (403).
 - Bodies larger than ``max_body`` bytes are refused with 413, by ``Content-Length`` or while reading.
 """
 
 from __future__ import annotations
 
 import json
-from urllib.parse import urlsplit
+import re
 
 __all__ = ["Guard", "LOOPBACK_HOSTS"]
 
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost")
 WRITES = ("POST", "PUT", "PATCH", "DELETE")
+SINGLE = ("host", "origin", "content-type", "content-length")
+_HOST = re.compile(r"(?P<name>[A-Za-z0-9.\-]+)(?::(?P<port>[0-9]{1,5}))?")
 
 
-def _host_name(value: str) -> str:
-    return value.rsplit(":", 1)[0] if value.count(":") == 1 else value
+def _parse_host(value: str) -> tuple[str, int | None] | None:
+    """``name[:port]`` of a Host header, or None when it is anything else."""
+    m = _HOST.fullmatch(value)
+    if m is None:
+        return None
+    return m["name"].lower(), None if m["port"] is None else int(m["port"])
 
 
 async def _reply(send, status: int, message: str) -> None:
@@ -39,14 +47,23 @@ class Guard:
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
-        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope.get("headers", [])}
-        host = _host_name(headers.get("host", ""))
-        if host not in self.hosts:
-            return await _reply(send, 400, f"host {host!r} refused: this server answers on {', '.join(self.hosts)} only")
+        headers: dict[str, str] = {}
+        for k, v in scope.get("headers", []):
+            name = k.decode("latin-1").lower()
+            if name in headers and name in SINGLE:
+                return await _reply(send, 400, f"two {name} headers refused")
+            headers[name] = v.decode("latin-1")
+        server_port = (scope.get("server") or (None, None))[1]
+        parsed = _parse_host(headers.get("host", ""))
+        if parsed is None or parsed[0] not in self.hosts or (
+                parsed[1] is not None and server_port is not None and parsed[1] != server_port):
+            return await _reply(send, 400, f"host {headers.get('host', '')!r} refused: this server answers on "
+                                           f"{', '.join(self.hosts)} port {server_port} only")
         if scope["method"] in WRITES:
             origin = headers.get("origin")
-            if origin is not None and _host_name(urlsplit(origin).netloc) not in self.hosts:
-                return await _reply(send, 403, f"origin {origin!r} refused")
+            own = {f"http://{h}:{server_port}" for h in self.hosts} if server_port else {f"http://{h}" for h in self.hosts}
+            if origin is not None and origin not in own:
+                return await _reply(send, 403, f"origin {origin!r} refused: writes come from this server's own page only")
             ctype = headers.get("content-type", "").split(";")[0].strip().lower()
             if ctype != "application/json":
                 return await _reply(send, 415, "expected Content-Type: application/json")

@@ -19,7 +19,7 @@ def resolve_inside(root: Path, rel: str) -> Path:
     any ``..`` segment, a segment still percent-encoded (``%2e%2e``: a double-encoded escape) and
     anything that resolves (following links) outside ``root``.
     """
-    if not rel or "\x00" in rel or "\\" in rel or rel.startswith("/") or ":" in PurePosixPath(rel).parts[0]:
+    if not rel or not PurePosixPath(rel).parts or "\x00" in rel or "\\" in rel or rel.startswith("/") or ":" in PurePosixPath(rel).parts[0]:
         raise OutsideRoot(rel)
     parts = PurePosixPath(rel).parts
     if any(p in ("..", ".") or "%" in p for p in parts):

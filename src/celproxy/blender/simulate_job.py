@@ -25,14 +25,14 @@ def progress(stage: str, done: int, total: int) -> None:
     print(f"@@celproxy {stage} {done} {total}", flush=True)
 
 
-def element_vertices(ctx) -> dict[str, np.ndarray]:
-    """Per element object, its evaluated vertices at every frame, (F, V, 3) in celproxy's world."""
+def element_vertices(ctx, last: int) -> dict[str, np.ndarray]:
+    """Per element object, its evaluated vertices at frames 1..``last``, (last, V, 3) in celproxy's world."""
     import bpy
 
     from .convert import from_blender
 
     out: dict[str, list] = {o.name: [] for o in ctx.elements if o.type == "MESH"}
-    for f in range(1, ctx.frames + 1):
+    for f in range(1, last + 1):
         ctx.scene.frame_set(f)
         dg = bpy.context.evaluated_depsgraph_get()
         for o in ctx.elements:
@@ -48,10 +48,18 @@ def element_vertices(ctx) -> dict[str, np.ndarray]:
     return {k: np.asarray(v, np.float32) for k, v in out.items()}
 
 
-def bake(ctx) -> float:
-    """Bake every simulation of the scene (cloth, rigid bodies); returns seconds."""
+def bake(ctx, last: int) -> float:
+    """Bake every simulation of the scene (cloth, rigid bodies) over Blender frames 1..``last``; returns
+    seconds. A simulation is causal: frame k needs every frame before it, so the bake starts at 1 and
+    ends at the last frame rendered, not at the end of the shot."""
     import bpy
 
+    caches = [m.point_cache for o in ctx.scene.objects for m in o.modifiers if hasattr(m, "point_cache")]
+    rbw = ctx.scene.rigidbody_world
+    if rbw is not None:
+        caches.append(rbw.point_cache)
+    for cache in caches:
+        cache.frame_end = min(cache.frame_end, last)
     t0 = time.perf_counter()
     ctx.scene.frame_set(1)
     with bpy.context.temp_override(scene=ctx.scene):
@@ -79,14 +87,16 @@ def main(job_path: str) -> None:
         (out / "job_result.json").write_text(json.dumps({"error": str(exc)}), encoding="utf-8")
         sys.exit(RECIPE_FAILED)
     build_s = time.perf_counter() - t0
-    progress("bake", 0, ctx.frames)
-    bake_s = bake(ctx)
-    progress("bake", ctx.frames, ctx.frames)
+    frames = job.get("render_frames")
+    # what is rendered is what is baked: up to the last frame rendered (all frames without a selection)
+    last = ctx.frames if frames is None or not job.get("render", True) else max(frames) + 1
+    progress("bake", 0, last)
+    bake_s = bake(ctx, last)
+    progress("bake", last, last)
     bpy.ops.wm.save_as_mainfile(filepath=str(out / "scene.blend"), compress=True)
-    np.savez_compressed(out / "elements.npz", **element_vertices(ctx))
+    np.savez_compressed(out / "elements.npz", **element_vertices(ctx, last))
 
     render_s: list[float] = []
-    frames = job.get("render_frames")
     if job.get("render", True):
         sc = ctx.scene
         sc.view_layers[0].use_pass_z = True
@@ -106,6 +116,7 @@ def main(job_path: str) -> None:
         progress("render", len(todo), len(todo))
     result = {
         "frames": ctx.frames,
+        "baked_frames": last,
         "elements": [o.name for o in ctx.elements],
         "floor_blender_z": ctx.floor,
         "notes": ctx.notes,

@@ -28,6 +28,7 @@ from typing import Mapping
 
 import numpy as np
 
+from ..config import INPUT_LIMITS
 from ..core.markers import detect_profile
 from ..core.motion import Motion, forward_kinematics
 from ..core.rotations import euler_to_matrix, matrix_to_euler
@@ -35,6 +36,7 @@ from ..core.skeleton import Skeleton
 from ..core.units import UNITS, axis_name, guess_units, up_axis_rotation
 from ..errors import InputError
 from .atomic import atomic_write_text
+from .jsonfile import check_regular_file
 
 __all__ = ["BvhInfo", "read_bvh", "parse_bvh", "write_bvh", "format_bvh"]
 
@@ -107,15 +109,19 @@ class _Tokens:
             v = float(tok)
         except ValueError:
             raise self.error(f"expected a number for {what}, found {tok!r}", ln) from None
-        if not math.isfinite(v):
-            raise self.error(f"{what} must be finite, found {tok!r}", ln)
+        if not math.isfinite(v) or abs(v) > INPUT_LIMITS.max_bvh_value:
+            raise self.error(f"{what} must be a finite number within ±{INPUT_LIMITS.max_bvh_value:g}, found "
+                             f"{tok[:40]!r}", ln)
         return v
 
     def peek(self) -> str | None:
         return self.items[self.pos][0] if self.pos < len(self.items) else None
 
 
-def _parse_joint(tk: _Tokens, joints: list[_Joint], parent: int, name: str, line: int) -> None:
+def _joint_header(tk: _Tokens, joints: list[_Joint], parent: int, name: str, line: int) -> int:
+    """Read a joint's ``{ OFFSET ... CHANNELS ...`` and append it; returns its index."""
+    if len(joints) >= INPUT_LIMITS.max_joints:
+        raise tk.error(f"more than {INPUT_LIMITS.max_joints} joints; a character rig has far fewer", line)
     tk.expect("{")
     tk.expect("OFFSET")
     off = np.array([tk.number(f"OFFSET {a} of joint {name}") for a in "xyz"])
@@ -126,11 +132,11 @@ def _parse_joint(tk: _Tokens, joints: list[_Joint], parent: int, name: str, line
         tk.next("CHANNELS")
         ntok, nln = tk.next("a channel count")
         try:
-            n = int(ntok)
+            n = int(ntok) if len(ntok) <= 2 else -1
         except ValueError:
-            raise tk.error(f"expected a channel count after CHANNELS, found {ntok!r}", nln) from None
+            raise tk.error(f"expected a channel count after CHANNELS, found {ntok[:20]!r}", nln) from None
         if n < 0 or n > 6:
-            raise tk.error(f"joint {name}: a joint has 0 to 6 channels, found {n}", nln)
+            raise tk.error(f"joint {name}: a joint has 0 to 6 channels, found {ntok[:20]}", nln)
         for _ in range(n):
             ch, cln = tk.next("a channel name")
             key = ch.lower()
@@ -142,14 +148,23 @@ def _parse_joint(tk: _Tokens, joints: list[_Joint], parent: int, name: str, line
             if key in (c.lower() for c in joint.channels):
                 raise tk.error(f"joint {name}: channel {ch!r} appears twice", cln)
             joint.channels.append(ch)
-    while True:
+    return idx
+
+
+def _parse_hierarchy(tk: _Tokens, joints: list[_Joint], name: str, line: int) -> None:
+    """The root joint and everything under it, read with an explicit stack (a hostile file nests
+    thousands of joints deep; recursion would reach Python's limit)."""
+    stack = [_joint_header(tk, joints, -1, name, line)]
+    while stack:
+        idx = stack[-1]
+        name = joints[idx].name
         tok, ln = tk.next("JOINT, End Site or '}'")
         up = tok.upper()
         if up == "}":
-            return
-        if up == "JOINT":
+            stack.pop()
+        elif up == "JOINT":
             child, cln = tk.next("a joint name")
-            _parse_joint(tk, joints, idx, child, cln)
+            stack.append(_joint_header(tk, joints, idx, child, cln))
         elif up == "END":
             tk.expect("Site")
             tk.expect("{")
@@ -158,7 +173,7 @@ def _parse_joint(tk: _Tokens, joints: list[_Joint], parent: int, name: str, line
             tk.expect("}")
             joints.append(_Joint(f"{name}_end", idx, eoff, [], ln, end=True))
         else:
-            raise tk.error(f"expected JOINT, End Site or '}}' in joint {name}, found {tok!r}", ln)
+            raise tk.error(f"expected JOINT, End Site or '}}' in joint {name}, found {tok[:40]!r}", ln)
 
 
 def parse_bvh(text: str, source: str = "<bvh>") -> tuple[list[_Joint], np.ndarray, float]:
@@ -172,7 +187,7 @@ def parse_bvh(text: str, source: str = "<bvh>") -> tuple[list[_Joint], np.ndarra
         raise tk.error(f"expected ROOT, found {tok!r}", ln)
     name, ln = tk.next("the root's name")
     joints: list[_Joint] = []
-    _parse_joint(tk, joints, -1, name, ln)
+    _parse_hierarchy(tk, joints, name, ln)
     if tk.peek() is not None:
         raise tk.error(f"unexpected {tk.peek()!r} after the root joint (a second ROOT is not supported)")
     if tk.motion_line is None:
@@ -194,7 +209,8 @@ def parse_bvh(text: str, source: str = "<bvh>") -> tuple[list[_Joint], np.ndarra
         return s[len(prefix):].strip()
 
     try:
-        n_frames = int(header("Frames:", i))
+        text_frames = header("Frames:", i)
+        n_frames = int(text_frames) if len(text_frames) <= 12 else -1
     except ValueError:
         raise InputError("'Frames:' must be followed by a whole number", source=source, line=i + 1) from None
     try:
@@ -202,9 +218,10 @@ def parse_bvh(text: str, source: str = "<bvh>") -> tuple[list[_Joint], np.ndarra
     except ValueError:
         raise InputError("'Frame Time:' must be followed by a number", source=source, line=i + 2) from None
     if n_frames <= 0:
-        raise InputError(f"the file has {n_frames} frames; expected at least 1", source=source, line=i + 1)
-    if not (math.isfinite(frame_time) and frame_time > 0):
-        raise InputError(f"Frame Time must be positive, found {frame_time}", source=source, line=i + 2)
+        raise InputError(f"the file has {text_frames[:20]} frames; expected 1 to 10^12", source=source, line=i + 1)
+    if not (math.isfinite(frame_time) and 1.0 / INPUT_LIMITS.max_fps <= frame_time <= 1.0 / INPUT_LIMITS.min_fps):
+        raise InputError(f"Frame Time must be from {1.0 / INPUT_LIMITS.max_fps:g} to {1.0 / INPUT_LIMITS.min_fps:g} "
+                         f"seconds, found {frame_time:.6g}", source=source, line=i + 2)
     n_ch = sum(len(j.channels) for j in joints)
     first = i + 2
     data_lines = lines[first:]
@@ -238,9 +255,11 @@ def parse_bvh(text: str, source: str = "<bvh>") -> tuple[list[_Joint], np.ndarra
             except ValueError:
                 raise InputError(f"frame {k}: a value is not a number", source=source, line=first + k + 1) from None
         raise
-    if not np.isfinite(values).all():
-        k = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
-        raise InputError(f"frame {k}: NaN or infinite value", source=source, line=first + k + 1)
+    ok = np.isfinite(values) & (np.abs(values) <= INPUT_LIMITS.max_bvh_value)
+    if not ok.all():
+        k, c = (int(v[0]) for v in np.nonzero(~ok))
+        raise InputError(f"frame {k}: value {values[k, c]:.6g} of channel {c} is not a finite number within "
+                         f"±{INPUT_LIMITS.max_bvh_value:g}", source=source, line=first + k + 1)
     return joints, values, frame_time
 
 
@@ -265,11 +284,7 @@ def read_bvh(
         Extra ``{marker: joint}`` entries used to find the head and ankles when guessing.
     """
     source = str(path)
-    p = Path(path)
-    if not p.exists():
-        raise InputError("file does not exist", source=source)
-    if p.is_dir():
-        raise InputError("is a folder; expected a .bvh file", source=source)
+    p = check_regular_file(path, what=".bvh file", max_bytes=INPUT_LIMITS.max_bvh_bytes)
     try:
         text = p.read_text(encoding="utf-8", errors="replace")
     except OSError as exc:

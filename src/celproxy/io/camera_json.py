@@ -11,7 +11,7 @@ from ..config import TOL
 from ..core.camera import Camera
 from ..errors import InputError
 from .atomic import atomic_write_json
-from .jsonfile import as_number, check_header, load_json
+from .jsonfile import as_fps, as_image_size, as_number, check_header, load_json
 
 __all__ = ["FORMAT", "read_camera", "camera_from_dict", "camera_to_dict", "write_camera"]
 
@@ -37,9 +37,7 @@ def read_camera(path: str | os.PathLike, n_frames: int | None = None) -> Camera:
 
 def camera_from_dict(doc: Any, *, source: str = "<camera>", n_frames: int | None = None) -> Camera:
     check_header(doc, FORMAT, VERSIONS, source)
-    size = doc.get("image_size")
-    if not isinstance(size, list) or len(size) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size):
-        raise InputError(f"expected [width, height] in whole pixels > 0, found {size!r}", source=source, field="image_size")
+    size = as_image_size(doc.get("image_size"), source=source)
     frames = doc.get("frames")
     if not isinstance(frames, list) or not frames:
         raise InputError("expected a non-empty list of per-frame cameras", source=source, field="frames")

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -13,14 +15,44 @@ from ..core.drawing import LIMB_NAMES, DrawnSequence
 from ..core.markers import MARKER_PARENT, MARKERS
 from ..errors import InputError
 from .atomic import atomic_write_json
-from .jsonfile import as_number, as_point, check_header, load_json
+from .jsonfile import as_fps, as_image_size, as_number, as_point, check_header, load_json
 
-__all__ = ["FORMAT", "read_drawing", "drawing_from_dict", "drawing_to_dict", "write_drawing", "drawing_files", "check_drawing_output"]
+__all__ = ["FORMAT", "read_drawing", "drawing_from_dict", "drawing_to_dict", "write_drawing", "drawing_files", "check_drawing_output",
+           "allow_outside_images", "images_outside", "ALLOW_OUTSIDE_IMAGES"]
 
 FORMAT = "celproxy.drawing"
 VERSIONS = (1,)
 _TOP = {"format", "version", "image_size", "fps", "markers", "frames"}
 _FRAME = {"image", "points", "boxes", "segmentation"}
+
+
+#: Whether drawings may name images outside their own folder tree (absolute paths, ``../``): off unless
+#: the user says so (``celproxy --allow-outside-images``, or ``CELPROXY_ALLOW_OUTSIDE_IMAGES=1``), so a
+#: drawing someone sent cannot make celproxy open ``/etc/passwd`` or a file beside the user's project.
+ALLOW_OUTSIDE_IMAGES: ContextVar[bool] = ContextVar("celproxy_allow_outside_images",
+                                                    default=os.environ.get("CELPROXY_ALLOW_OUTSIDE_IMAGES") == "1")
+
+
+@contextmanager
+def allow_outside_images(allow: bool = True) -> Iterator[None]:
+    """Within the block, drawings may (or may not) name images outside their folder tree."""
+    token = ALLOW_OUTSIDE_IMAGES.set(allow)
+    try:
+        yield
+    finally:
+        ALLOW_OUTSIDE_IMAGES.reset(token)
+
+
+def images_outside(path: str | os.PathLike, seq: DrawnSequence) -> list[str]:
+    """The image and segmentation files of ``seq`` that lie outside the folder of the drawing file ``path``."""
+    base = Path(path).absolute().parent.resolve()
+    out = []
+    for p in (*seq.images, *seq.segmentations):
+        if p is not None:
+            r = Path(p).absolute().resolve()
+            if base != r and base not in r.parents:
+                out.append(str(p))
+    return out
 
 
 def read_drawing(path: str | os.PathLike) -> DrawnSequence:
@@ -29,16 +61,24 @@ def read_drawing(path: str | os.PathLike) -> DrawnSequence:
     return drawing_from_dict(doc, source=str(path), base=Path(path).parent)
 
 
+def _image_path(val: str, base: Path | None, *, source: str, frame: int, field: str) -> str:
+    """The file a drawing's relative image path names, refused when it leaves the drawing's folder tree."""
+    outside = os.path.isabs(val) or os.path.normpath(val).split(os.sep)[0] == ".."
+    if outside and not ALLOW_OUTSIDE_IMAGES.get():
+        how = "an absolute path" if os.path.isabs(val) else "a path that leaves the drawing's folder"
+        raise InputError(f"{val!r} is {how}; images must lie in the drawing's folder or below it (or pass "
+                         "--allow-outside-images)", source=source, frame=frame, field=field)
+    return str((base / val) if base is not None and not os.path.isabs(val) else Path(val))
+
+
 def drawing_from_dict(doc: Any, *, source: str = "<drawing>", base: Path | None = None) -> DrawnSequence:
     check_header(doc, FORMAT, VERSIONS, source)
     unknown = set(doc) - _TOP
     if unknown:
         raise InputError(f"unknown field(s) {', '.join(sorted(unknown))}; expected {', '.join(sorted(_TOP))}", source=source, field=sorted(unknown)[0])
-    size = doc.get("image_size")
-    if not isinstance(size, list) or len(size) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size):
-        raise InputError(f"expected [width, height] in whole pixels > 0, found {size!r}", source=source, field="image_size")
+    size = as_image_size(doc.get("image_size"), source=source)
     w, h = size
-    fps = as_number(doc.get("fps"), source=source, field="fps", positive=True)
+    fps = as_fps(doc.get("fps"), source=source)
     names = doc.get("markers")
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
         raise InputError("expected a non-empty list of marker names", source=source, field="markers")
@@ -70,7 +110,7 @@ def drawing_from_dict(doc: Any, *, source: str = "<drawing>", base: Path | None 
             if val is None:
                 out.append(None)
             elif isinstance(val, str) and val:
-                out.append(str((base / val) if base is not None and not os.path.isabs(val) else Path(val)))
+                out.append(_image_path(val, base, source=source, frame=i, field=key))
             else:
                 raise InputError(f"expected a relative path string, found {val!r}", source=source, frame=i, field=key)
         points = fr.get("points", {})

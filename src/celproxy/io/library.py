@@ -25,12 +25,14 @@ import hashlib
 import json
 import os
 import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from ..config import INPUT_LIMITS
 from ..errors import CelproxyError, InputError
 from ..prior.search import LibraryClip, facing_track
 from ..prior.timewarp import resample
@@ -211,6 +213,12 @@ def load_library(
             st = path.stat()
         except OSError as exc:
             notes.append(f"{rel}: cannot be read ({exc.strerror or exc}); skipped")
+            continue
+        if not stat.S_ISREG(st.st_mode):  # a FIFO or a device would block or never end: never opened
+            notes.append(f"{rel}: not a regular file (a pipe, socket or device); skipped")
+            continue
+        if st.st_size > INPUT_LIMITS.max_bvh_bytes:
+            notes.append(f"{rel}: {st.st_size} bytes, over the {INPUT_LIMITS.max_bvh_bytes} a BVH file may have; skipped")
             continue
         stamp = _stamp(rel, st)
         entry = _entry_path(cache, rel) if cache is not None else None

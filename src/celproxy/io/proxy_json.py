@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
 
+from ..config import INPUT_LIMITS
 from ..errors import InputError
 from .atomic import atomic_write_json
 from .camera_json import camera_from_dict, camera_to_dict
-from .jsonfile import check_header, load_json
+from .jsonfile import as_fps, as_image_size, check_header, load_json
 
 __all__ = ["FORMAT", "proxy_to_dict", "write_proxy", "read_proxy", "proxy_from_dict", "report_to_dict"]
 
@@ -69,6 +71,9 @@ def _array(v, shape_tail: tuple[int, ...], F: int, *, source: str, field: str, w
         if depth == len(shape_tail):
             if isinstance(x, bool) or not isinstance(x, (int, float)):
                 raise InputError(f"expected numbers ({what}), found {x!r}"[:120], source=source, field=field)
+            if not (math.isfinite(x) and abs(x) <= INPUT_LIMITS.max_coordinate_m):
+                raise InputError(f"expected a finite number within ±{INPUT_LIMITS.max_coordinate_m:g} m ({what}), "
+                                 f"found {x:.6g}", source=source, field=field)
             return float(x)
         if not isinstance(x, list) or len(x) != shape_tail[depth]:
             raise InputError(f"expected {what}", source=source, field=field)
@@ -85,6 +90,17 @@ def _array(v, shape_tail: tuple[int, ...], F: int, *, source: str, field: str, w
     return out
 
 
+def _radii(r: np.ndarray, *, source: str, field: str) -> np.ndarray:
+    """Radii (F, ...) in metres: every one given (no null) and positive."""
+    bad = ~(r > 0)
+    if bad.any():
+        i = int(np.nonzero(bad)[0][0])
+        v = r[i].ravel()[np.nonzero(bad[i].ravel())[0][0]]
+        raise InputError(f"expected a radius > 0 m, found {'null' if np.isnan(v) else f'{v:g}'}", source=source,
+                         frame=i, field=field)
+    return r
+
+
 def proxy_from_dict(doc, *, source: str = "<proxy>"):
     from ..proxies.model import Proxy, Sphere, Volume
 
@@ -98,12 +114,8 @@ def proxy_from_dict(doc, *, source: str = "<proxy>"):
     F, M = len(points), len(markers)
     P = _array(points, (M, 3), F, source=source, field="points", what=f"{M} markers x [x, y, z] (or null)")
     cam = camera_from_dict(doc.get("cameras"), source=f"{source} (cameras)", n_frames=F).frames(F)
-    size = doc.get("image_size")
-    if not isinstance(size, list) or len(size) != 2 or not all(isinstance(v, int) and v > 0 for v in size):
-        raise InputError(f"expected [width, height] in whole pixels > 0, found {size!r}", source=source, field="image_size")
-    fps = doc.get("fps")
-    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not fps > 0:
-        raise InputError(f"expected a frame rate > 0, found {fps!r}", source=source, field="fps")
+    size = as_image_size(doc.get("image_size"), source=source)
+    fps = as_fps(doc.get("fps"), source=source)
     filled = doc.get("filled")
     if not (isinstance(filled, list) and len(filled) == F and all(isinstance(r, list) and len(r) == M for r in filled)):
         raise InputError(f"expected {F} frames x {M} markers of true/false", source=source, field="filled")
@@ -118,14 +130,16 @@ def proxy_from_dict(doc, *, source: str = "<proxy>"):
         for k in ("from", "to"):
             if v[k] not in markers:
                 raise InputError(f"{k} marker {v[k]!r} is not one of the file's markers", source=source, field=fld)
-        r = _array(v["radius"], (2,), F, source=source, field=f"{fld}.radius", what="[r1, r2] in metres")
+        r = _radii(_array(v["radius"], (2,), F, source=source, field=f"{fld}.radius", what="[r1, r2] in metres"),
+                   source=source, field=f"{fld}.radius")
         volumes.append(Volume(str(v["name"]), v["from"], v["to"], r, tuple(v.get("source") or ["default"] * F)))
     spheres = []
     for j, s in enumerate(doc.get("spheres") or []):
         fld = f"spheres[{j}]"
         if not isinstance(s, dict) or s.get("at") not in markers:
             raise InputError("expected {at: a marker of the file, radius}", source=source, field=fld)
-        r = _array(s.get("radius"), (), F, source=source, field=f"{fld}.radius", what="a radius in metres")
+        r = _radii(_array(s.get("radius"), (), F, source=source, field=f"{fld}.radius", what="a radius in metres"),
+                   source=source, field=f"{fld}.radius")
         spheres.append(Sphere(s["at"], r))
     return Proxy(
         markers=tuple(markers), fps=float(fps), image_size=(int(size[0]), int(size[1])), camera=cam,

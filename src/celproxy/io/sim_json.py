@@ -18,7 +18,7 @@ from typing import Any
 
 from ..errors import InputError
 from .atomic import atomic_write_json
-from .jsonfile import as_number, check_header, load_json
+from .jsonfile import as_fps, as_image_size, as_number, check_header, load_json
 
 __all__ = ["FORMAT", "VERSIONS", "DEPTH_UNITS", "SimFrame", "SimRun", "read_sim", "sim_from_dict", "sim_to_dict",
            "write_sim", "check_sim_files"]
@@ -104,11 +104,8 @@ def sim_from_dict(doc: Any, *, source: str = "<sim>", base: Path | None = None) 
     """Validate a ``celproxy.sim`` document; paths are resolved against ``base`` (the sim folder)."""
     base = Path(".") if base is None else Path(base)
     check_header(doc, FORMAT, VERSIONS, source)
-    size = doc.get("image_size")
-    if not isinstance(size, list) or len(size) != 2 or not all(
-            isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size):
-        raise InputError(f"expected [width, height] in whole pixels > 0, found {size!r}", source=source, field="image_size")
-    fps = as_number(doc.get("fps"), source=source, field="fps", positive=True)
+    size = as_image_size(doc.get("image_size"), source=source)
+    fps = as_fps(doc.get("fps"), source=source)
     units = doc.get("depth_units", "m")
     if units not in DEPTH_UNITS:
         raise InputError(f"expected one of {', '.join(repr(u) for u in DEPTH_UNITS)}, found {units!r}",

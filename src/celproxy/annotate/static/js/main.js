@@ -17,7 +17,35 @@ function setSaveState(state, err) {
   const el = $('save-state');
   el.dataset.state = state;
   el.textContent = { saving: 'saving…', saved: 'saved', error: 'not saved' }[state] || state;
-  if (state === 'error') say(`Not saved: ${err.message}`, true);
+  if (state === 'error') {
+    say(`Not saved: ${err.message}`, true);
+    if (err.status === 409 && err.body && err.body.conflict) {
+      $('conflict-text').textContent = err.message;
+      $('conflict').hidden = false;
+    }
+  }
+}
+
+// The file changed on disk (another program wrote, corrupted or deleted it): reload it, or overwrite it
+// with every frame of this page's drawing.
+function setupConflict(state, queue) {
+  $('conflict-reload').addEventListener('click', async () => {
+    try {
+      await request('POST', '/api/drawing/reload');
+      window.location.reload();
+    } catch (err) { say(`Could not reload: ${err.message}`, true); }
+  });
+  $('conflict-overwrite').addEventListener('click', async () => {
+    const frames = {};
+    for (let i = 0; i < state.nFrames; i++) frames[i] = editable(state.doc.frames[i]);
+    try {
+      setSaveState('saving');
+      await request('PUT', '/api/frames', { frames, overwrite: true });
+      $('conflict').hidden = true;
+      setSaveState('saved');
+      say('Overwrote the file with this page\'s drawing.');
+    } catch (err) { setSaveState('error', err); }
+  });
 }
 
 async function main() {
@@ -29,6 +57,7 @@ async function main() {
   const timeline = new Timeline($('strip'), $('frame-label'), state);
   const queue = new SaveQueue((i) => editable(state.doc.frames[i]), setSaveState, () => {});
   state.saver = (indices) => queue.push(indices);
+  setupConflict(state, queue);
   window.celproxyAnnotate = { state, stage, queue };  // for the browser test and the console
   $('interp-end').value = String(state.nFrames - 1);
   for (const id of ['interp-start', 'interp-end']) $(id).max = String(state.nFrames - 1);
