@@ -90,6 +90,13 @@ def _array(v, shape_tail: tuple[int, ...], F: int, *, source: str, field: str, w
     return out
 
 
+def _list(doc: dict, key: str, source: str) -> list:
+    v = doc.get(key) or []
+    if not isinstance(v, list):
+        raise InputError("expected a list", source=source, field=key)
+    return v
+
+
 def _radii(r: np.ndarray, *, source: str, field: str) -> np.ndarray:
     """Radii (F, ...) in metres: every one given (no null) and positive."""
     bad = ~(r > 0)
@@ -117,30 +124,40 @@ def proxy_from_dict(doc, *, source: str = "<proxy>"):
     size = as_image_size(doc.get("image_size"), source=source)
     fps = as_fps(doc.get("fps"), source=source)
     filled = doc.get("filled")
-    if not (isinstance(filled, list) and len(filled) == F and all(isinstance(r, list) and len(r) == M for r in filled)):
+    if not (isinstance(filled, list) and len(filled) == F and all(isinstance(r, list) and len(r) == M
+                                                                  and all(isinstance(b, bool) for b in r) for r in filled)):
         raise InputError(f"expected {F} frames x {M} markers of true/false", source=source, field="filled")
     prior_frames = doc.get("prior_frames", [0] * F)
-    if not isinstance(prior_frames, list) or len(prior_frames) != F:
-        raise InputError(f"expected one prior frame per drawn frame ({F})", source=source, field="prior_frames")
+    if not isinstance(prior_frames, list) or len(prior_frames) != F or not all(
+            isinstance(k, int) and not isinstance(k, bool) and k >= 0 for k in prior_frames):
+        raise InputError(f"expected one prior frame (a whole number >= 0) per drawn frame ({F})", source=source,
+                         field="prior_frames")
     volumes = []
-    for j, v in enumerate(doc.get("volumes") or []):
+    for j, v in enumerate(_list(doc, "volumes", source)):
         fld = f"volumes[{j}]"
         if not isinstance(v, dict) or not all(k in v for k in ("name", "from", "to", "radius")):
             raise InputError("expected {name, from, to, radius}", source=source, field=fld)
+        if not isinstance(v["name"], str):
+            raise InputError("expected a limb name", source=source, field=f"{fld}.name")
         for k in ("from", "to"):
-            if v[k] not in markers:
-                raise InputError(f"{k} marker {v[k]!r} is not one of the file's markers", source=source, field=fld)
+            if not isinstance(v[k], str) or v[k] not in markers:
+                raise InputError(f"{k} marker {v[k]!r} is not one of the file's markers"[:160], source=source, field=fld)
         r = _radii(_array(v["radius"], (2,), F, source=source, field=f"{fld}.radius", what="[r1, r2] in metres"),
                    source=source, field=f"{fld}.radius")
-        volumes.append(Volume(str(v["name"]), v["from"], v["to"], r, tuple(v.get("source") or ["default"] * F)))
+        src = v.get("source") or ["default"] * F
+        if not (isinstance(src, list) and len(src) == F and all(isinstance(x, str) for x in src)):
+            raise InputError(f"expected one radius source (a word) per frame ({F})", source=source, field=f"{fld}.source")
+        volumes.append(Volume(v["name"], v["from"], v["to"], r, tuple(src)))
     spheres = []
-    for j, s in enumerate(doc.get("spheres") or []):
+    for j, s in enumerate(_list(doc, "spheres", source)):
         fld = f"spheres[{j}]"
-        if not isinstance(s, dict) or s.get("at") not in markers:
+        if not isinstance(s, dict) or not isinstance(s.get("at"), str) or s["at"] not in markers:
             raise InputError("expected {at: a marker of the file, radius}", source=source, field=fld)
         r = _radii(_array(s.get("radius"), (), F, source=source, field=f"{fld}.radius", what="a radius in metres"),
                    source=source, field=f"{fld}.radius")
         spheres.append(Sphere(s["at"], r))
+    if doc.get("skeleton") is not None and not isinstance(doc["skeleton"], str):
+        raise InputError("expected the skeleton's file name or null", source=source, field="skeleton")
     return Proxy(
         markers=tuple(markers), fps=float(fps), image_size=(int(size[0]), int(size[1])), camera=cam,
         points=P, filled=np.asarray(filled, bool), prior_frames=np.asarray(prior_frames, int),
