@@ -121,3 +121,21 @@ def test_annotate_in_browser(browser_tools, served_sample, tmp_path, sample_dir)
     shutil.copyfile(shot, SCREENSHOT_COPY)
     # nothing written outside the drawing, the output folder (and no sidecar: no view was stored)
     assert sorted(p.name for p in work.iterdir()) == sorted([p.name for p in sample_dir.iterdir()] + ["celproxy-out"])
+
+
+def test_the_page_refuses_a_lost_update(browser_tools, served_sample):
+    """Another program changes the drawing while the page is open: the page's save is refused with a
+    message offering reload or overwrite, the other program's file stays, and overwrite writes the page's."""
+    url, work = served_sample
+    script = ROOT / "tests" / "browser" / "conflict_e2e.mjs"
+    res = subprocess.run([shutil.which("node"), str(script), url, str(work / "drawing.json")], capture_output=True,
+                         text=True, timeout=120, cwd=ROOT)
+    assert res.stdout.strip(), res.stderr
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert res.returncode == 0, out
+    assert "another program changed the file" in out["message"] and "reload" in out["message"]
+    assert out["saveState"] == "error" and out["onDiskAfterRefusal"] == [11, 22]
+    assert out["conflictHidden"] is True
+    saved = json.loads((work / "drawing.json").read_text())
+    assert saved["frames"][0]["points"]["pelvis"] == pytest.approx(out["pagePelvis0"], abs=1e-3)  # the page's drawing
+    assert saved["frames"][5]["points"]["pelvis"] != [11, 22]

@@ -422,3 +422,21 @@ def test_files_dot_is_400_and_a_busy_solve_says_why(client):
         assert r.status_code == 409 and "a solve is running" in r.json()["error"]
     finally:
         gate.set()
+
+
+def test_a_running_solve_says_what_it_is_doing(client, sample):
+    r = client.post("/api/solve", content="{}", headers=JSON)
+    assert r.status_code == 202
+    seen = set()
+    import time
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        s = client.get("/api/solve").json()
+        if s["state"] != "running":
+            break
+        if s["step"]:
+            seen.add(s["step"].split(":")[0].split(" ")[0])
+            assert s["elapsed"] >= 0
+        time.sleep(0.05)
+    assert s["state"] == "done", s
+    assert seen & {"fitting", "solving", "writing"}, seen

@@ -349,3 +349,11 @@ def test_disk_full_names_the_file(tmp_path, monkeypatch):
         atomic_write_text(tmp_path / "x.json", "{}" * 10_000)
     monkeypatch.undo()
     assert exc.value.filename == str(tmp_path / "x.json") and list(tmp_path.iterdir()) == []
+
+
+def test_a_solve_reports_its_steps(sample_dir, tmp_path):
+    from celproxy.tasks import run_solve
+
+    steps: list[str] = []
+    run_solve(sample_dir / "drawing.json", sample_dir / "prior_walk_06_01.bvh", tmp_path / "out", progress=steps.append)
+    assert [s.split()[0] for s in steps] == ["fitting", "solving", "writing"], steps

@@ -297,9 +297,17 @@ def solve(drawing: Path, prior_path: Path, camera_path, view, levels: str, point
 
     lv = tuple(x.strip() for x in levels.split(",") if x.strip())
     pts = tuple(x.strip() for x in points.split(",") if x.strip()) if points else None
-    _, written, lines = run_solve(drawing, prior_path, output, view=view, camera_path=camera_path, levels=lv, points=pts,
-                                  focal=focal, band=band, prior_range=prior_range, markers_map=markers_map, weights=weights,
-                                  pca_set=pca_set, pca_dims=pca_dims, force=force)
+    import time
+
+    t0 = time.perf_counter()
+    with console.status("solving") as status:  # shown in a terminal only, and gone when it ends
+        def step(text: str) -> None:
+            status.update(f"{text} ({time.perf_counter() - t0:.0f} s)")
+
+        _, written, lines = run_solve(drawing, prior_path, output, view=view, camera_path=camera_path, levels=lv,
+                                      points=pts, focal=focal, band=band, prior_range=prior_range,
+                                      markers_map=markers_map, weights=weights, pca_set=pca_set, pca_dims=pca_dims,
+                                      force=force, progress=step)
     for line in lines:
         out.print(line)
     out.print(f"wrote {output}/: " + ", ".join(p.name for p in written))

@@ -146,11 +146,14 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
               levels: tuple[str, ...] = ("points", "volumes"), points: tuple[str, ...] | None = None,
               focal: float | None = None, band: int | None = None, prior_range: str | None = None,
               markers_map: Path | None = None, weights: tuple[str, ...] | None = None,
-              pca_set: tuple[Path, ...] = (), pca_dims: str | int | None = None, force: bool = False) -> tuple:
+              pca_set: tuple[Path, ...] = (), pca_dims: str | int | None = None, force: bool = False,
+              progress=None) -> tuple:
     """``celproxy solve``: the whole chain, written into ``output`` (replaced as a whole).
 
-    Returns (SolveResult, the files written, the summary's lines).
+    ``progress(step)`` is called with a short description as each step starts. Returns (SolveResult, the
+    files written, the summary's lines).
     """
+    say = progress or (lambda step: None)
     import numpy as np
 
     from .io.alignment_json import view_to_dict, write_alignment
@@ -171,9 +174,11 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
     if library is not None:
         if prior_range is not None:
             raise InputError("--prior-range needs a single clip, not a library folder", field="prior-range")
+        say(f"searching {library} for a prior")
         prior_path, prior_range, chosen = choose_prior(drawing_path, prior_path)
     if "volumes" in levels and "points" not in levels:
         levels = ("points",) + tuple(levels)  # the volumes' axes are the attachment points
+    say(f"fitting the prior to {drawing.n_frames} frames: time warp, view, camera")
     run = run_align(drawing_path, prior_path, view=view, camera_path=camera_path, focal=focal,
                     band=band, prior_range=prior_range, markers_map=markers_map, weights=weights,
                     output=output, extra_inputs=(library, *pca_set), force=force)
@@ -195,6 +200,7 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
             sets.append(extra.markers()[:, [extra.profile.markers.index(m) for m in al.markers]])
         skel_kw = dict(prior_motion=run.motion, prior_profile=clip.profile, prior_markers=run.markers[:, cols],
                        pca_sets=sets, skeleton_weights=replace(SKELETON_WEIGHTS, pca_dims=parse_pca_dims(pca_dims)))
+    say(f"solving the levels {', '.join(levels)}")
     result = solve_proxy(drawing, al, levels=tuple(levels), point_markers=points, images=images, masks=masks, **skel_kw)
     if result.skeleton is not None:
         result = replace(result, proxy=replace(result.proxy, skeleton="skeleton.bvh"))
@@ -205,6 +211,7 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
         report["prior_search"] = chosen
         lines.insert(0, f"prior chosen from {chosen['library']}: {chosen['clip']} frames {prior_range} "
                         f"(search cost {chosen['cost']:.4f})")
+    say(f"writing {output}")
     written = ["proxy.json", "camera.json", "alignment.json", "report.json", "report.txt"]
     with output_folder(output, inputs=run.inputs, force=force) as tmp:
         write_proxy(result.proxy, tmp / "proxy.json", prior_file=clip.name, view=view_d, prior_search=chosen)

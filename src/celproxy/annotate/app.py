@@ -246,7 +246,7 @@ def create_app(root: Path, drawing_path: Path, prior: Path | None = None, *, fps
             store.save()
         view = _stored_view()
         given = None if view is None or view["source"] != "manual" else (view["azimuth"], view["elevation"])
-        if not job.start(solve_work(drawing_path, prior, out_dir, given)):
+        if not job.start(solve_work(drawing_path, prior, out_dir, given, job)):
             return JSONResponse({**job.status(), "error": "a solve is running; wait for it to end (GET /api/solve)"},
                                 status_code=409)
         return JSONResponse(job.status(), status_code=202)

@@ -29,18 +29,28 @@ class SolveJob:
         self.started: float | None = None
         self.seconds: float | None = None
         self.run_id = 0
+        self.step: str | None = None
 
     def status(self) -> dict:
+        """``state``, ``error``, the summary ``lines``, ``run`` (a counter), ``seconds`` (when it ended) and,
+        while it runs, ``step`` (what it is doing) and ``elapsed`` (seconds so far)."""
         with self._lock:
+            running = self.state == "running"
             return {"state": self.state, "error": self.error, "lines": list(self.lines), "run": self.run_id,
-                    "seconds": self.seconds}
+                    "seconds": self.seconds, "step": self.step if running else None,
+                    "elapsed": time.monotonic() - self.started if running and self.started else None}
+
+    def set_step(self, text: str) -> None:
+        """What the running solve is doing now (shown by the page while it polls)."""
+        with self._lock:
+            self.step = text
 
     def start(self, work: Callable[[], list[str]]) -> bool:
         """Run ``work`` (returning the summary's lines) in a thread; False when a solve is running."""
         with self._lock:
             if self.state == "running":
                 return False
-            self.state, self.error, self.lines, self.seconds = "running", None, [], None
+            self.state, self.error, self.lines, self.seconds, self.step = "running", None, [], None, None
             self.run_id += 1
             self.started = time.monotonic()
             self._finished.clear()
@@ -66,11 +76,13 @@ class SolveJob:
         return self._finished.wait(timeout)
 
 
-def solve_work(drawing_path: Path, prior: Path, out_dir: Path, view: tuple[float, float] | None) -> Callable[[], list[str]]:
+def solve_work(drawing_path: Path, prior: Path, out_dir: Path, view: tuple[float, float] | None,
+               job: SolveJob | None = None) -> Callable[[], list[str]]:
     def work() -> list[str]:
         from ..tasks import run_solve
 
-        _, _, lines = run_solve(drawing_path, prior, out_dir, view=view, levels=("points", "volumes"))
+        _, _, lines = run_solve(drawing_path, prior, out_dir, view=view, levels=("points", "volumes"),
+                                progress=None if job is None else job.set_step)
         return lines
 
     return work

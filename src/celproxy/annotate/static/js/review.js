@@ -84,7 +84,11 @@ export async function setup({ state, stage, session, say, queue }) {
   async function poll() {
     for (;;) {
       const s = await request('GET', '/api/solve');
-      if (s.state === 'running') { await new Promise((r) => setTimeout(r, POLL_MS)); continue; }
+      if (s.state === 'running') {
+        if (s.step) solveState('running', `solving: ${s.step} (${Math.round(s.elapsed || 0)} s)`);
+        await new Promise((r) => setTimeout(r, POLL_MS));
+        continue;
+      }
       return s;
     }
   }

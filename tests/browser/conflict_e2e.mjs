@@ -1,0 +1,47 @@
+// The page refuses a lost update (issue 15, item 5): another program changes the drawing on disk, the
+// page's next save is refused (409) with a message that offers reload or overwrite; overwrite writes
+// the page's drawing. Usage: node tests/browser/conflict_e2e.mjs URL DRAWING_JSON
+// Prints one JSON object (the message shown, the console problems); exits 1 on any failure.
+import { chromium } from 'playwright-core';
+import fs from 'node:fs';
+
+const [url, drawingPath] = process.argv.slice(2);
+const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
+const ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--no-first-run', '--disable-background-networking',
+  '--disable-component-update', '--disable-sync'];
+const problems = [];
+const result = { console: problems };
+const browser = await chromium.launch({ executablePath: CHROMIUM, args: ARGS, headless: true });
+try {
+  const page = await browser.newPage({ viewport: { width: 1400, height: 860 } });
+  page.on('console', (m) => { if (m.type() === 'error' && !m.text().includes('409')) problems.push(`console: ${m.text()}`); });
+  page.on('pageerror', (e) => problems.push(`pageerror: ${e.message}`));
+  await page.goto(url);
+  await page.waitForSelector('body[data-ready="1"]', { timeout: 20000 });
+
+  // another program edits the file
+  const doc = JSON.parse(fs.readFileSync(drawingPath, 'utf8'));
+  doc.frames[5].points.pelvis = [11, 22];
+  fs.writeFileSync(drawingPath, JSON.stringify(doc));
+
+  // the page's edit: a click places the current marker on frame 0
+  const box = await page.$eval('#canvas', (c) => { const r = c.getBoundingClientRect(); return [r.left + r.width / 2, r.top + r.height / 2]; });
+  await page.mouse.click(box[0] - 40, box[1] + 20);
+  await page.waitForSelector('#conflict:not([hidden])', { timeout: 10000 });
+  result.message = await page.$eval('#conflict-text', (e) => e.textContent);
+  result.saveState = await page.$eval('#save-state', (e) => e.dataset.state);
+  result.onDiskAfterRefusal = JSON.parse(fs.readFileSync(drawingPath, 'utf8')).frames[5].points.pelvis;
+
+  await page.click('#conflict-overwrite');
+  await page.waitForFunction(() => document.getElementById('save-state').dataset.state === 'saved', null, { timeout: 10000 });
+  result.conflictHidden = await page.$eval('#conflict', (e) => e.hidden);
+  result.pagePelvis0 = await page.evaluate(() => window.celproxyAnnotate.state.doc.frames[0].points.pelvis);
+  console.log(JSON.stringify(result));
+  await browser.close();
+  process.exit(problems.length ? 1 : 0);
+} catch (err) {
+  result.error = String(err && err.stack || err);
+  console.log(JSON.stringify(result));
+  await browser.close();
+  process.exit(1);
+}
