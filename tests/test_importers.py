@@ -60,7 +60,7 @@ def test_importers_registry():
 
 @needs_data
 def test_watercolor_man_frames_markers_and_points():
-    res = import_charactergan(WATERCOLOR)
+    res = import_charactergan(WATERCOLOR, order="file")
     assert isinstance(res, ImportResult)
     seq = res.sequence
     assert seq.n_frames == 15
@@ -83,7 +83,7 @@ def test_watercolor_man_frames_markers_and_points():
 
 @needs_data
 def test_watercolor_man_matches_csv_and_round_trips(tmp_path):
-    seq = import_charactergan(WATERCOLOR / "keypoints.csv").sequence
+    seq = import_charactergan(WATERCOLOR / "keypoints.csv", order="file").sequence
     with open(WATERCOLOR / "keypoints.csv", newline="") as fh:
         rows = list(csv.reader(fh))
     assert len(rows) == 15 * 14
@@ -104,7 +104,7 @@ def test_watercolor_man_matches_csv_and_round_trips(tmp_path):
 
 @needs_data
 def test_charactergan_dino_natural_sort_and_tails_unmapped():
-    res = import_charactergan(DATA / "drawn" / "charactergan" / "Dino")
+    res = import_charactergan(DATA / "drawn" / "charactergan" / "Dino", order="file")
     names = [Path(p).name for p in res.sequence.images]
     assert names[:3] == ["Walk (1).jpeg", "Walk (2).jpeg", "Walk (3).jpeg"]
     assert names[-1] == "Walk (10).jpeg"
@@ -478,3 +478,59 @@ def test_openpose_nobody_frame_single_file_and_images(tmp_path):
     with pytest.raises(InputError) as err:
         import_openpose(folder, images_dir=images)
     assert err.value.frame == 2 and err.value.field == "images_dir"
+
+
+@needs_data
+def test_charactergan_in_the_artists_order():
+    """animation_list.txt gives the frames and their order; keypoint frames it leaves out are named."""
+    listed = [ln.strip() for ln in (WATERCOLOR / "animation_list.txt").read_text().splitlines() if ln.strip()]
+    res = import_charactergan(WATERCOLOR)
+    assert [Path(p).name for p in res.sequence.images] == listed
+    assert any("left out" in n and "0001.jpg" in n and "0090.jpg" in n for n in res.notes), res.notes
+    by_file = import_charactergan(WATERCOLOR, order="file").sequence
+    names = [Path(p).name for p in by_file.images]
+    for i, img in enumerate(listed):
+        np.testing.assert_array_equal(res.sequence.points[i], by_file.points[names.index(img)])
+
+
+def test_charactergan_listed_frames_without_keypoints_are_kept_empty(tmp_path):
+    (tmp_path / "keypoints.csv").write_text("Head,10,20,b.png\nTorso,11,30,b.png\nHead,12,20,a.png\nTorso,13,30,a.png\n")
+    (tmp_path / "animation_list.txt").write_text("b.png\nc.png\na.png\n")
+    res = import_charactergan(tmp_path, image_size=(64, 64))
+    seq = res.sequence
+    assert [Path(p).name for p in seq.images] == ["b.png", "c.png", "a.png"]
+    assert seq.points[0, seq.column("head")].tolist() == [10.0, 20.0] and np.isnan(seq.points[1]).all()
+    assert any("without keypoints" in n and "c.png" in n for n in res.notes)
+    with pytest.raises(InputError, match="no animation_list.txt"):
+        (tmp_path / "animation_list.txt").unlink()
+        import_charactergan(tmp_path, image_size=(64, 64), order="list")
+
+
+def test_openpose_folder_with_any_file_names(tmp_path):
+    """Pose2Sim-style names (cam01.0000.json ...), in frame order by the number in the name, an empty
+    frame kept, a JSON file that is no OpenPose frame skipped, and the assumed fps said."""
+    folder = tmp_path / "op"
+    folder.mkdir()
+    for f in (0, 1, 2, 10):
+        people = [] if f == 2 else [{"pose_keypoints_2d": op_person("body25", centre=(200 + 5 * f, 240))}]
+        (folder / f"cam01.{f:04d}.json").write_text(json.dumps({"version": 1.3, "people": people}))
+    (folder / "config.json").write_text(json.dumps({"project": "not a frame"}))
+    res = import_openpose(folder, image_size=(640, 480))
+    seq = res.sequence
+    assert seq.n_frames == 4 and np.isnan(seq.points[2]).all() and not np.isnan(seq.points[3]).all()
+    assert seq.points[3, seq.column("pelvis"), 0] > seq.points[1, seq.column("pelvis"), 0]  # 0010 after 0001
+    assert any("config.json" in n for n in res.notes) and any("assumed 24" in n for n in res.notes), res.notes
+    images = tmp_path / "img"
+    images.mkdir()
+    from PIL import Image
+
+    for f in (0, 1, 2, 10):
+        Image.new("RGB", (320, 200)).save(images / f"cam01.{f:04d}.png")
+    seq = import_openpose(folder, images_dir=images).sequence
+    assert seq.image_size == (320, 200) and Path(seq.images[3]).name == "cam01.0010.png"
+
+
+def test_openpose_folder_without_frames(tmp_path):
+    (tmp_path / "a.json").write_text("{}")
+    with pytest.raises(InputError, match="no OpenPose JSON files"):
+        import_openpose(tmp_path, image_size=(640, 480))

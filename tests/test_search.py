@@ -117,11 +117,8 @@ def _watercolor_man(fps: float = 12.0) -> DrawnSequence:
     from celproxy.io.importers import IMPORTERS
 
     folder = DATA / "drawn" / "charactergan" / "Watercolor-Man"
-    seq = IMPORTERS["charactergan"](folder).sequence
-    names = [Path(p).name for p in seq.images]
-    order = [names.index(line.strip()) for line in (folder / "animation_list.txt").read_text().splitlines()
-             if line.strip()]
-    return DrawnSequence(seq.markers, seq.points[order], seq.image_size, fps)
+    seq = IMPORTERS["charactergan"](folder).sequence  # the artist's order of animation_list.txt
+    return DrawnSequence(seq.markers, seq.points, seq.image_size, fps)
 
 
 @needs_mocap

@@ -145,10 +145,12 @@ def info(file: Path, as_json: bool, markers_map: Path | None) -> None:
 @click.option("--merge-distance", type=float, help="OpenPose: merge a second detection within this fraction of the person's size.")
 @click.option("--occluded", type=click.Choice(["keep", "drop"]), help="COCO: keep or drop keypoints labelled occluded (v=1).")
 @click.option("--category", help="COCO: the keypoint category (name or id) when the file has several.")
+@click.option("--order", type=click.Choice(["auto", "list", "file"]), help="CharacterGAN: frames in the order of "
+              "animation_list.txt (auto: when there is one) or of the file names.")
 @click.option("--force", is_flag=True, help="Overwrite OUTPUT even if it is not a celproxy drawing.")
 def import_(fmt: str, src: Path, output: Path, fps: float | None, image_size, layout: str,
             min_confidence: float | None, images_dir: Path | None, merge_distance: float | None,
-            occluded: str | None, category: str | None, force: bool) -> None:
+            occluded: str | None, category: str | None, order: str | None, force: bool) -> None:
     """Turn annotations from another tool into a celproxy drawing (FORMAT: coco, openpose, charactergan, animated-drawings)."""
     from .io.drawing_json import check_drawing_output, images_outside, write_drawing
     from .io.importers import IMPORTERS
@@ -158,7 +160,9 @@ def import_(fmt: str, src: Path, output: Path, fps: float | None, image_size, la
     openpose_only = {"layout": None if layout == "auto" else layout, "min_confidence": min_confidence,
                      "images_dir": images_dir, "merge_distance": merge_distance}
     coco_only = {"occluded": occluded, "category": int(category) if category and category.isdigit() else category}
-    for name, only, given in (("openpose", openpose_only, fmt == "openpose"), ("coco", coco_only, fmt == "coco")):
+    cgan_only = {"order": order}
+    for name, only, given in (("openpose", openpose_only, fmt == "openpose"), ("coco", coco_only, fmt == "coco"),
+                              ("charactergan", cgan_only, fmt == "charactergan")):
         used = {k: v for k, v in only.items() if v is not None}
         if given:
             opts.update(used)

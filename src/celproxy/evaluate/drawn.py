@@ -111,7 +111,9 @@ def _run_drawn(data_dir: str, prior_keys: tuple[str, ...]) -> dict:
     from .figures import drawn_overlay
 
     folder = Path(data_dir) / DRAWN_FOLDER
-    imported = IMPORTERS["charactergan"](folder)
+    # file order, as docs/evaluation.md was measured (the artist's order of animation_list.txt is the
+    # importer's default since; the evaluation moves to it when it is regenerated)
+    imported = IMPORTERS["charactergan"](folder, order="file")
     raw = imported.sequence
     seq, added = add_derived_markers(raw)
     out: dict = {"frames": seq.n_frames, "fps": seq.fps, "image_size": seq.image_size, "imported_markers": raw.markers,

@@ -71,8 +71,14 @@ def import_charactergan(
     *,
     fps: float | None = None,
     image_size: tuple[int, int] | None = None,
+    order: str = "auto",
 ) -> ImportResult:
     """Read a CharacterGAN ``keypoints.csv`` (or the folder holding it).
+
+    The frames come in the artist's order, ``animation_list.txt`` beside the CSV (one image name a line),
+    when there is one; else in natural file-name order. Listed frames without keypoints are kept as
+    frames with no marker visible; keypoint frames the list leaves out are not part of the animation and
+    are left out. The import's notes name both.
 
     Parameters
     ----------
@@ -82,17 +88,38 @@ def import_charactergan(
         Frame rate; default 12.
     image_size : (width, height), optional
         Overrides the size read from the images (needed when they are absent).
+    order : ``"auto"`` (the list when present), ``"list"`` (it must be present) or ``"file"`` (natural
+        file-name order, every keypoint frame).
     """
     path = source_file(src, "keypoints.csv", "a CharacterGAN")
     source = str(path)
     rate = check_fps(fps, DEFAULT_FPS, source=source)
+    if order not in ("auto", "list", "file"):
+        raise InputError(f"unknown order {order!r}; expected auto, list or file", source=source, field="order")
     rows = _read_rows(path)
     frames = sorted({r[4] for r in rows}, key=natural_key)
+    listed = _animation_list(path.parent / ANIMATION_LIST) if order != "file" else None
+    if order == "list" and listed is None:
+        raise InputError(f"no {ANIMATION_LIST} beside the keypoints", source=source, field="order")
+    notes_order: list[str] = []
+    if listed is not None:
+        have = set(frames)
+        empty = [img for img in listed if img not in have]
+        left_out = [img for img in frames if img not in set(listed)]
+        frames = listed
+        notes_order.append(f"frames in the artist's order of {ANIMATION_LIST} ({len(listed)} frames)")
+        if empty:
+            notes_order.append(f"listed but without keypoints (kept, no marker visible): {', '.join(empty)}")
+        if left_out:
+            notes_order.append(f"keypoint frames not in {ANIMATION_LIST} (left out; import with order 'file' to keep "
+                               f"them): {', '.join(left_out)}")
     names = list(dict.fromkeys(r[1] for r in rows))
     frame_of = {img: i for i, img in enumerate(frames)}
     col_of = {n: k for k, n in enumerate(names)}
     values = np.full((len(frames), len(names), 2), np.nan)
     for line_no, name, x, y, image in rows:
+        if image not in frame_of:
+            continue
         f, k = frame_of[image], col_of[name]
         if not np.isnan(values[f, k, 0]):
             raise InputError(f"joint {name!r} is listed twice for image {image}",
@@ -102,4 +129,24 @@ def import_charactergan(
     images = [absolute(path.parent / img) for img in frames]
     size = resolve_image_size([(i, p, None) for i, p in enumerate(images)], override=image_size, source=source)
     return make_result(source=source, names=names, columns=columns, values=values, image_size=size,
-                       fps=rate, images=images, unmapped=unmapped, notes=notes)
+                       fps=rate, images=images, unmapped=unmapped, notes=notes_order + notes)
+
+
+#: The artist's frame order beside a CharacterGAN ``keypoints.csv``.
+ANIMATION_LIST = "animation_list.txt"
+
+
+def _animation_list(path: Path) -> list[str] | None:
+    """The image names of ``animation_list.txt`` in order (blank lines skipped), or None without one."""
+    if not path.is_file():
+        return None
+    try:
+        names = [ln.strip() for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip()]
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot be read as text ({exc})", source=str(path)) from None
+    if not names:
+        raise InputError("lists no frames", source=str(path))
+    dup = next((n for n in names if names.count(n) > 1), None)
+    if dup is not None:
+        raise InputError(f"lists {dup} twice", source=str(path))
+    return names

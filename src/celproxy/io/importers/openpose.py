@@ -241,15 +241,36 @@ def detect_body25_variant(people: np.ndarray) -> tuple[str, int, int]:
 # ---------------------------------------------------------------------------------------------
 
 
-def _frame_files(src: Path) -> list[Path]:
+def _frame_files(src: Path) -> tuple[list[Path], list[str]]:
+    """The frame files of a folder (or the one file given), in the order of the frame numbers in their
+    names (natural sort): every ``*.json`` that holds OpenPose's ``people`` list, whatever it is called
+    (``name_000000000000_keypoints.json`` as OpenPose writes them, ``cam01.0000.json`` as Pose2Sim and
+    many scripts do). Other JSON files are skipped and named in the notes."""
     if src.is_dir():
-        files = sorted(src.glob("*_keypoints.json"), key=lambda p: natural_key(p.name))
+        candidates = sorted((p for p in src.glob("*.json") if not p.name.startswith(".")),
+                            key=lambda p: natural_key(p.name))
+        files, skipped = [], []
+        for p in candidates:
+            (files if _holds_people(p) else skipped).append(p)
         if not files:
-            raise InputError("no *_keypoints.json files in this folder", source=str(src))
-        return files
+            raise InputError("no OpenPose JSON files (*.json holding a \"people\" list) in this folder",
+                             source=str(src))
+        notes = [f"skipped {len(skipped)} JSON files that hold no OpenPose \"people\" list: "
+                 f"{', '.join(p.name for p in skipped[:5])}{' ...' if len(skipped) > 5 else ''}"] if skipped else []
+        return files, notes
     if not src.is_file():
-        raise InputError("does not exist; expected OpenPose *_keypoints.json files", source=str(src))
-    return [src]
+        raise InputError("does not exist; expected an OpenPose JSON file or a folder of them", source=str(src))
+    return [src], []
+
+
+def _holds_people(path: Path) -> bool:
+    """Whether a JSON file is an OpenPose frame (an object with a ``people`` list); unreadable files are
+    frames, so that their error is reported with the frame."""
+    try:
+        doc = load_json(path)
+    except InputError:
+        return path.name.endswith("_keypoints.json")
+    return isinstance(doc, dict) and isinstance(doc.get("people"), list)
 
 
 def _read_people(path: Path, frame: int) -> list[np.ndarray]:
@@ -283,7 +304,7 @@ def _read_people(path: Path, frame: int) -> list[np.ndarray]:
 
 
 def _image_of(keypoint_file: Path, images_dir: Path, frame: int) -> str:
-    stem = keypoint_file.stem.removesuffix("_keypoints")
+    stem = keypoint_file.name.removesuffix(".json").removesuffix("_keypoints")
     for ext in _IMAGE_EXTENSIONS:
         candidate = images_dir / (stem + ext)
         if candidate.is_file():
@@ -334,7 +355,7 @@ def import_openpose(
         raise InputError(f"min_confidence must be a number from 0 to 1, got {threshold!r}", source=source,
                          field="min_confidence")
     reach = TOL.person_merge_distance if merge_distance is None else merge_distance
-    files = _frame_files(root)
+    files, file_notes = _frame_files(root)
 
     frames: list[list[np.ndarray]] = []
     K: int | None = None if layout == "auto" else len(LAYOUTS[layout])
@@ -387,4 +408,6 @@ def import_openpose(
         images = [_image_of(path, folder, f) for f, path in enumerate(files)]
     size = resolve_image_size([(f, p, None) for f, p in enumerate(images)], override=image_size, source=source)
     return make_result(source=source, names=names, columns=columns, values=track.poses[..., :2], image_size=size,
-                       fps=rate, images=images, unmapped=unmapped, notes=notes + clash_notes)
+                       fps=rate, images=images, unmapped=unmapped,
+                       notes=notes + clash_notes + file_notes
+                       + ([f"no --fps given: assumed {rate:g} frames per second"] if fps is None else []))
