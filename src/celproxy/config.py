@@ -13,7 +13,7 @@ from .errors import InputError
 __all__ = ["REFINE_SPANS", "REFINE_STEPS", "DEGENERATE_WARP", "SEARCH_AZIMUTHS", "SEARCH_ELEVATIONS", "SEARCH_BAND", "SEARCH_MIN_BAND", "SEARCH_SCALES",
            "SEARCH_MAX_RATE", "SEARCH_MIN_MARKERS", "REFINE_EXTRA", "REFINE_AZIMUTHS", "REFINE_ELEVATIONS",
            "REFINE_MARGIN", "REFINE_SHIFT", "SEGMENT_OVERLAP", "LB_CELLS", "SkeletonWeights", "SKELETON_WEIGHTS", "Tolerances", "TOL", "ScanSettings", "SCAN_SETTINGS", "PointWeights", "POINT_WEIGHTS", "DEFAULT_LIMB_RADII", "CameraWeights", "RegistrationWeights", "CAMERA_WEIGHTS", "REGISTRATION_WEIGHTS",
-           "DEFAULT_FOCAL_FACTOR", "OutputRules", "OUTPUT_RULES", "PLAUSIBLE_DEPTH_RATIO", "JsonLimits", "JSON_LIMITS", "InputLimits", "INPUT_LIMITS"]
+           "DEFAULT_FOCAL_FACTOR", "OutputRules", "OUTPUT_RULES", "WarpSettings", "WARP_SETTINGS", "PLAUSIBLE_DEPTH_RATIO", "JsonLimits", "JSON_LIMITS", "InputLimits", "INPUT_LIMITS"]
 
 #: The fitted prior's median depth may differ from the depth the drawing's size implies (focal × 3D
 #: spread / 2D spread) by at most this factor before celproxy warns (a wrong camera or a runaway fit).
@@ -64,16 +64,33 @@ class CameraWeights:
 class RegistrationWeights:
     """Registering the prior under a known camera (METHOD.md step 3, "When the camera is known").
 
-    The slide δ_i (metres along the prior's own root path) enters as ``slide_smoothness`` × its second
-    difference and ``slide_size`` × its value, both in pixels per metre, beside reprojection in pixels.
+    The slide o_i (the per-frame horizontal offset of the whole pose, metres, x and z) enters as
+    ``slide_smoothness`` × its second difference and ``slide_size`` × its value, both in pixels per
+    metre, beside reprojection in pixels.
     The prior's scale s (about its centre on the floor) enters as ``scale_prior`` × log s.
     """
 
     slide_smoothness: float = 300.0
     slide_size: float = 2.0
     yaw_starts: int = 8  # initial yaw angles tried, evenly spaced
+    yaw_refined: int = 3  # of those, the ones with the least starting cost are refined
     fit_scale: bool = True  # let the prior change size (its feet on the floor make size observable)
     scale_prior: float = 20.0  # pixels per unit of log scale: a weak pull towards the prior's own size
+    #: pixels per unit of log(projected size / drawn size), per frame: the prior's image is as large as
+    #: the drawing's even where the poses differ (without it, a poorly matching prior shrinks into the
+    #: distance, where every marker's error is merely the drawing's own spread)
+    size_weight: float = 300.0
+    #: metres: a prior whose lowest foot marker stays higher above y = 0 is lowered to this height
+    #: (rigs put the foot joints 2 to 10 cm above the sole; at a low camera the floor sets the depth)
+    floor_band: float = 0.045
+    #: hard bounds of the prior's size change (a child to a giant): beyond them the fit runs away
+    scale_bounds: tuple[float, float] = (0.5, 2.0)
+    #: the mirrored prior is kept only when its reprojection RMS is below (1 − this) × the captured one's
+    mirror_margin: float = 0.1
+    #: rounds of re-timing under the registration, then registering again (METHOD.md step 3)
+    timing_rounds: int = 2
+    #: clip seconds on each side of the current timing searched when re-timing under the registration
+    timing_reach_s: float = 1.0
     loss: str = "soft_l1"  # robust loss of the full solve: a few badly matched poses do not drag the rest
     loss_scale: float = 10.0  # pixels: residuals beyond this count less than quadratically
 
@@ -245,6 +262,27 @@ REFINE_STEPS: int = 5
 DEGENERATE_WARP: float = 0.25
 
 
+@dataclass(frozen=True)
+class WarpSettings:
+    """The slope-constrained time warp (celproxy.prior.timewarp.warp_path).
+
+    Each drawn frame advances the prior by a bounded amount of its time, relative to the drawing's own
+    pace: at least ``min_speed`` (so a 2 s drawing cannot collapse onto one prior pose), at most
+    ``max_speed``. With ``allow_hold`` a drawn frame may also hold the prior still, at a cost of
+    ``hold_penalty`` (in units of the normalised-pose distance) per held frame.
+    """
+
+    min_speed: float = 0.5
+    max_speed: float = 3.0
+    allow_hold: bool = False
+    hold_penalty: float = 0.05
+    #: drawn frames on each side over which the warp's times are averaged (its steps jitter)
+    smoothing: int = 2
+
+
+WARP_SETTINGS = WarpSettings()
+
+
 # ----------------------------------------------------------------------------------------------
 # Compositing the drawing over the renders (celproxy.compositing, METHOD.md step 5)
 
@@ -323,3 +361,44 @@ class InputLimits:
 
 
 INPUT_LIMITS = InputLimits()
+
+
+@dataclass(frozen=True)
+class RigMatching:
+    """How a BVH rig is recognised as a humanoid by its structure (celproxy.core.rigs.match_rig).
+
+    Lengths are fractions of the skeleton's *diameter* (the longest path between two joints of the rest
+    pose: hand to toe, about 1.3 × the standing height), so that the rules hold in any unit.
+    """
+
+    #: A child branch of a joint counts as a limb when its longest path reaches this fraction of the
+    #: diameter (arms and legs are 0.3-0.45 of it; fingers, toes, twist bones and the head 0.2 or less).
+    limb_fraction: float = 0.2
+    #: A limb chain needs at least this many joints with a bone of their own (zero offsets skipped).
+    min_chain_joints: int = 3
+    #: A chain is a leg when the line from its hub to its end lies within this angle of down (degrees;
+    #: CMU's spread legs, hub to toe tip, are 29° off) ...
+    leg_max_angle_deg: float = 50.0
+    #: ... and its end lies within this fraction of the figure's height above its lowest joint (feet
+    #: reach the floor; the hands of an A-pose end half-way up).
+    foot_band: float = 0.25
+    #: A chain whose hub-to-end line lies within this angle of up is a head (degrees).
+    head_max_angle_deg: float = 45.0
+    #: The bones of the head chain point within this angle of up (degrees).
+    head_bone_max_angle_deg: float = 60.0
+    #: The up direction estimated from the limbs snaps to the nearest axis within this angle (degrees).
+    up_snap_deg: float = 30.0
+    #: A joint whose offset is shorter than this fraction of the diameter sits on its parent.
+    coincident_fraction: float = 1e-6
+    #: The feet give the facing when their toes reach forward by this fraction of the leg's length ...
+    facing_min_fraction: float = 0.02
+    #: ... and that direction is at least this far from the line through the hips (degrees; turned-out
+    #: ballet feet give none).
+    facing_min_angle_to_hips_deg: float = 60.0
+    #: A child of a hand joint within this angle of its main bone is a twist bone, not a finger (degrees).
+    twist_max_angle_deg: float = 10.0
+
+
+RIG_MATCHING = RigMatching()
+
+__all__ += ["RigMatching", "RIG_MATCHING"]

@@ -18,13 +18,13 @@ from .config import (PLAUSIBLE_DEPTH_RATIO, CAMERA_WEIGHTS, DEGENERATE_WARP, POI
 from .core.camera import Camera, view_rotation
 from .core.drawing import DrawnSequence
 from .core.markers import LIMBS, ResolvedProfile, mirror_name
-from .core.motion import Motion
+from .core.motion import Motion, mirror_motion
 from .core.rotations import rotation_y
 from .errors import InputError
 from .prior.descriptor import retarget_upper_body
-from .prior.register import Registration, register_prior
+from .prior.register import Registration, fit_under_camera, register_prior
 from .prior.timewarp import TimeWarp, time_warp
-from .prior.view import ViewEstimate, mirror_permutation, search_view
+from .prior.view import ViewEstimate, mirror_permutation, reflect_prior, search_view
 from .proxies.model import Proxy
 from .proxies.points import solve_attachment_points
 from .proxies.scan import scan_limbs
@@ -177,9 +177,9 @@ def align_prior(
     else:
         mirrored = False
         warp = time_warp(drawn, drawing.fps, prior @ view_rotation(*view)[:2].T, prior_fps, band=band)
-    if mirrored:
-        prior = prior[:, mirror_permutation(names)]
-        notes.append("mirrored: the drawing's left/right labels match the prior's right/left")
+    captured = prior
+    if camera is None and mirrored:
+        prior = reflect_prior(captured, names)
 
     registration = estimate = None
     times = warp.prior_times
@@ -201,19 +201,25 @@ def align_prior(
         points = sample_prior(prior, times)
     else:
         cam = camera
-        root = prior[:, names.index("pelvis")] if prior_root is None and "pelvis" in names else prior_root
-        if root is None:
-            root = prior.mean(axis=1)
-        def register(t):
-            return register_prior(drawn, cam, sample_prior(prior, t), root, t, weights=registration_weights)
-
-        def frame_cost(t):
-            # the slide can stand in for a shift in time, so each candidate timing is registered anew
-            return np.nan_to_num(register(t).per_frame_px, nan=1e6)
-
-        times = refine_times(times, frame_cost, len(prior))
-        registration = register(times)
+        # both labellings registered; the one that fits the drawing is kept (the view search's 2D
+        # match alone cannot tell a walk seen from its left from the mirrored walk seen from its right)
+        fit = fit_under_camera(drawn, cam, captured, names, times, prior_fps, drawing.fps,
+                               weights=registration_weights, labellings=(mirrored, not mirrored))
+        registration, times = fit.registration, fit.times
+        if fit.mirrored:
+            prior = reflect_prior(captured, names)
+        if fit.mirrored != mirrored:
+            view = view_of_registration(registration, cam, names)
+        mirrored = fit.mirrored
+        if fit.other_rms_px is not None:
+            notes.append(f"labelling {'mirrored' if mirrored else 'as captured'} chosen by the registration: "
+                         f"{fit.rms_px:.1f} px against {fit.other_rms_px:.1f} px "
+                         f"{'as captured' if mirrored else 'mirrored'}")
         points = registration.points
+        lo, hi = registration_weights.scale_bounds
+        if registration_weights.fit_scale and not lo * 1.001 < registration.scale < hi / 1.001:
+            notes.append(f"the prior's size reached its bound (x{registration.scale:.2f}): the prior's actor is far "
+                         "smaller or larger than the drawn character, or the fit is off")
     err = np.linalg.norm(cam.frames(F).project(points) - drawn, axis=-1)
     err[np.isnan(drawn[..., 0])] = np.nan
     R = view_rotation(*view)
@@ -225,9 +231,25 @@ def align_prior(
     if F > 2 and span < DEGENERATE_WARP * drawn_span:
         notes.append(f"the time warp matched the {drawn_span:.2f} s drawing to only {span:.2f} s of the prior: "
                      "the prior's motion may not resemble the drawing's")
+    if mirrored:
+        notes.append("mirrored: the prior is reflected (its left and right swapped), as if performed with the "
+                     "other hand")
     notes += depth_check(drawn, points, cam.frames(F))
     return PriorAlignment(names, final_warp, (float(view[0]), float(view[1])), mirrored, search, cam,
                           camera is None, points, xm, err, registration, estimate, tuple(notes))
+
+
+def view_of_registration(registration: Registration, camera: Camera, names: tuple[str, ...]) -> tuple[float, float]:
+    """The orthographic view (azimuth, elevation), degrees in the prior's world, of a known camera over the
+    registered prior: the direction from the prior's centre to the camera centre, turned back by the
+    registration's yaw, at the middle drawn frame."""
+    F = registration.points.shape[0]
+    cam = camera.frames(F)
+    i = F // 2
+    back = cam.centers()[i] - registration.points[i].mean(axis=0)
+    back = back @ rotation_y(np.radians(registration.yaw))  # R_y(ψ)ᵀ applied: camera world → prior world
+    n = np.linalg.norm(back)
+    return (float(np.degrees(np.arctan2(back[0], back[2]))), float(np.degrees(np.arcsin(back[1] / n))))
 
 
 def depth_check(drawn: np.ndarray, points: np.ndarray, camera: Camera) -> list[str]:
@@ -364,14 +386,21 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
     names = alignment.markers
     if "pelvis" not in names:
         raise InputError("level 3 needs the pelvis marker in the drawing", field="markers")
-    perm = mirror_permutation(names) if alignment.mirrored else np.arange(len(names))
-    prior = prior_markers[:, perm]
+    joint_names = names
+    if alignment.mirrored:
+        # the prior was mirrored geometrically: mirror its motion the same way, so that the skeleton's
+        # left arm is the drawing's left arm (on the left side)
+        prior_motion, paired = mirror_motion(prior_motion)
+        prior_markers = reflect_prior(prior_markers, names)
+        pca_sets = [reflect_prior(s, names) for s in pca_sets]
+        if not paired:  # joints not paired by name: the drawing's left markers go on the prior's right joints
+            joint_names = tuple(mirror_name(m) for m in names)
+    prior = prior_markers
     times = alignment.warp.prior_times
     X_prior = sample_prior(prior, times)
     lengths = bone_lengths(prior, names)
-    sub = pca_subspace([prior] + [s[:, perm] for s in pca_sets], names.index("pelvis"), weights.pca_dims)
+    sub = pca_subspace([prior] + list(pca_sets), names.index("pelvis"), weights.pca_dims)
     solved = solve_skeleton_markers(alignment.modified_pose, X_prior, alignment.view, names, lengths, sub, weights)
-    joint_names = tuple(mirror_name(m) for m in names) if alignment.mirrored else names
     base = sample_motion(prior_motion, times, fps)
     motion = markers_to_motion(base, prior_profile, joint_names, solved)
     if alignment.registration is not None:

@@ -90,7 +90,9 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
     al = align_prior(drawing, markers, clip.profile.markers, motion.fps, prior_root=motion.root_translation,
                      view=world_view, camera=camera, focal=focal, band=band,
                      camera_weights=cam_w, registration_weights=reg_w)
-    rel = ((al.view[0] - yaw + 180.0) % 360.0 - 180.0, al.view[1])
+    # a mirrored prior's view is in the reflected world, where the character faces −yaw
+    facing = -yaw if al.mirrored else yaw
+    rel = ((al.view[0] - facing + 180.0) % 360.0 - 180.0, al.view[1])
     return AlignRun(al, clip, motion, markers, rel, clip.first_frame + start_in_clip, tuple(inputs))
 
 

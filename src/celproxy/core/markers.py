@@ -39,7 +39,10 @@ __all__ = [
     "subset_parents",
     "mirror_name",
     "detect_profile",
+    "best_profile",
     "profile_from_mapping",
+    "ResolvedProfile",
+    "REQUIRED_MARKERS",
 ]
 
 #: The canonical virtual markers, in their canonical order.
@@ -325,13 +328,41 @@ def profile_from_mapping(mapping: Mapping[str, str], *, name: str = "custom") ->
     return MarkerProfile(name, "user mapping", {m: (j,) for m, j in mapping.items()})
 
 
+def best_profile(joint_names: Sequence[str]) -> tuple[MarkerProfile, dict[str, int], int]:
+    """The profile that maps the most of a rig's markers (required ones first, then all, then the
+    family's signature, then :data:`PROFILES` order).
+
+    Returns
+    -------
+    profile : MarkerProfile
+    mapped : dict
+        marker name → joint index, for every marker the profile maps.
+    signature : int
+        How many of the family's signature joints (or its namespace) the rig has; 0 when the names only
+        happen to fit.
+    """
+    best = None
+    for order, prof in enumerate(PROFILES):
+        mapped, _ = prof.resolve(joint_names)
+        n_req = sum(m in mapped for m in REQUIRED_MARKERS)
+        key = (n_req, len(mapped), prof.matches_signature(joint_names), -order)
+        if best is None or key > best[0]:
+            best = (key, prof, mapped)
+    key, prof, mapped = best
+    return prof, mapped, key[2]
+
+
 def detect_profile(
     joint_names: Sequence[str],
     *,
     override: Mapping[str, str] | None = None,
     source: str | None = None,
 ) -> ResolvedProfile:
-    """Choose the marker profile that fits a rig's joint names, and resolve it.
+    """Choose the marker profile that fits a rig's joint names, and resolve it (names only).
+
+    :func:`celproxy.core.rigs.match_rig` is the full matcher, used when reading a clip: profiles, then
+    name rules for any humanoid naming, then the skeleton's structure, with left and right checked by
+    geometry.
 
     Parameters
     ----------
@@ -346,14 +377,7 @@ def detect_profile(
         No profile maps the required markers; the message lists the markers that could not be mapped
         and the joint names seen.
     """
-    best = None
-    for order, prof in enumerate(PROFILES):
-        mapped, missing = prof.resolve(joint_names)
-        n_req = sum(m in mapped for m in REQUIRED_MARKERS)
-        key = (n_req, len(mapped), prof.matches_signature(joint_names), -order)
-        if best is None or key > best[0]:
-            best = (key, prof, mapped, missing)
-    _, prof, mapped, missing = best
+    prof, mapped, _ = best_profile(joint_names)
     name = prof.name
     if override:
         user = profile_from_mapping(override)

@@ -154,3 +154,63 @@ def is_reference_frame(positions: np.ndarray) -> bool:
     step = np.linalg.norm(np.diff(positions, axis=0), axis=-1).max(axis=1)  # (F-1,) largest joint move
     first, rest = step[0], np.median(step[1:])
     return bool(first > REFERENCE_JUMP_MIN and first > REFERENCE_JUMP_FACTOR * max(rest, 1e-6))
+
+
+_SIDE_TOKENS = (("Left", "Right"), ("left", "right"), ("LEFT", "RIGHT"), ("L", "R"), ("l", "r"))
+
+
+def _swap_side(name: str) -> str:
+    """A joint name with its side token swapped (``LeftArm`` ↔ ``RightArm``, ``Hand_L`` ↔ ``Hand_R``,
+    ``upperarm_l`` ↔ ``upperarm_r``, ``DEF-thigh.L`` ↔ ``DEF-thigh.R``, ``Bip01 L Foot`` ↔ ``Bip01 R Foot``);
+    a central joint is returned as it is. Long tokens anywhere; one-letter tokens only between
+    separators or at the name's ends, so ``Spine`` or ``Neck`` stay."""
+    import re
+
+    for a, b in _SIDE_TOKENS[:3]:
+        if a in name or b in name:
+            return re.sub(f"{a}|{b}", lambda m: b if m.group(0) == a else a, name)
+    for a, b in _SIDE_TOKENS[3:]:
+        pat = rf"(?:(?<=[\s_.:\-])|^)({a}|{b})(?=[\s_.:\-]|$)"
+        if re.search(pat, name):
+            return re.sub(pat, lambda m: b if m.group(1) == a else a, name)
+    # a leading L or R before a capital: cgspeed's LHipJoint, RThumb
+    m = re.match(r"^([LR])(?=[A-Z])", name)
+    if m:
+        return ("R" if m.group(1) == "L" else "L") + name[1:]
+    return name
+
+
+def mirror_pairs(skeleton: Skeleton) -> np.ndarray | None:
+    """For every joint the index of its left/right twin (itself when central), or None when the
+    hierarchy is not symmetric under that pairing (a twin missing, or twins whose parents are not twins)."""
+    idx = {n: i for i, n in enumerate(skeleton.names)}
+    pairs = np.array([idx.get(_swap_side(n), -1) for n in skeleton.names])
+    if (pairs < 0).any():
+        return None
+    par = skeleton.parents
+    for j in range(len(pairs)):
+        pj = par[pairs[j]]
+        if (par[j] < 0) != (pj < 0) or (par[j] >= 0 and pairs[par[j]] != pj):
+            return None
+    return pairs
+
+
+def mirror_motion(motion: Motion) -> tuple[Motion, bool]:
+    """The motion mirrored geometrically: reflected across the vertical plane x = 0, every left joint
+    animated as its right twin (and back), so that FK gives x'_j = S x_{twin(j)} with S = diag(−1, 1, 1).
+
+    The skeleton's offsets become S · offset_{twin}, the local rotations S R_{twin} S, the root S · root.
+    Returns (the motion, True), or, when the rig's left and right joints cannot be paired by name
+    (:func:`mirror_pairs`), (the motion reflected with every joint its own twin, False): its geometry
+    is the mirrored performance's, but a joint named left then moves on the right.
+    """
+    sk = motion.skeleton
+    pairs = mirror_pairs(sk)
+    paired = pairs is not None and bool((pairs != np.arange(sk.n_joints)).any())
+    if not paired:
+        pairs = np.arange(sk.n_joints)
+    S = np.diag([-1.0, 1.0, 1.0])
+    skel = Skeleton(sk.names, sk.parents, sk.offsets[pairs] @ S, sk.end_sites[pairs])
+    rot = S @ motion.rotations[:, pairs] @ S
+    jt = None if motion.joint_translations is None else motion.joint_translations[:, pairs] @ S
+    return Motion(motion.fps, skel, motion.root_translation @ S, rot, jt), paired

@@ -146,12 +146,19 @@ def measure(S: Settings, data: Path, say: Callable[[str], None]) -> dict:
         say(f"  [{k}/{len(todo)}] {c.name}" + (f" FAILED: {results[c]['error']}" if results[c].get("error") else ""))
     t_acc = time.perf_counter() - t_start
     say(f"evaluate: accuracy done in {t_acc:.0f} s; speed benchmark for {', '.join(map(str, S.speed_sizes))} frames")
+    from .matrix import TRUTHS, run_matrix
+
+    t_mat = time.perf_counter()
+    matrix = {mode: run_matrix(str(data), mode, S.matrix_truths or TRUTHS, S.matrix_priors, S.matrix_views,
+                               workers=S.workers, say=say) for mode in S.matrix_modes}
+    say(f"evaluate: prior x truth matrix done in {time.perf_counter() - t_mat:.0f} s")
     speed = run_speed(S.speed_sizes, data, S.baseline_frames, progress=say)
     depth = {(c.view, c.prior): results[c] for c in depth_cases if c in results}
     sweeps: dict = {}
     for c in sweep_cases:
         sweeps.setdefault(c.group, []).append((c.setting, results[c]))
-    return {"depth": depth, "sweeps": sweeps, "drawn": drawn, "speed": speed, "accuracy_seconds": t_acc}
+    return {"depth": depth, "sweeps": sweeps, "drawn": drawn, "speed": speed, "accuracy_seconds": t_acc,
+            "matrix": matrix}
 
 
 def write_report(out_dir: Path, S: Settings, measured: dict, t_start: float, say: Callable[[str], None]) -> dict:
@@ -161,7 +168,7 @@ def write_report(out_dir: Path, S: Settings, measured: dict, t_start: float, say
     elapsed = time.perf_counter() - t_start
     command = "celproxy evaluate -o docs" + (" --quick" if S.quick else "")
     md, figs, summary = build_report(S, measured["depth"], measured["sweeps"], measured["drawn"], measured["speed"],
-                                     elapsed, command)
+                                     elapsed, command, matrix=measured.get("matrix"))
     written = _write(out_dir, md, figs)
     summary["markdown"] = str(out_dir / "evaluation.md")
     summary["figures"] = [str(p) for p in written]

@@ -78,6 +78,12 @@ class Settings:
     workers: int = 2
     #: where the view search misses the true view, rerun the depth case with its answer
     rerun_search: bool = True
+    #: the prior × truth matrix (evaluate.matrix): truths (None: all of matrix.TRUTHS), priors (None:
+    #: every shared clip), views, camera modes
+    matrix_truths: tuple[str, ...] | None = None
+    matrix_priors: tuple[str, ...] | None = None
+    matrix_views: tuple[float, ...] = (90.0, 45.0)
+    matrix_modes: tuple[str, ...] = ("known", "estimated")
 
 
 FULL = Settings(
@@ -96,6 +102,9 @@ QUICK = Settings(
     hidden_frames=10, focal_factors=(1.0, 2.0), twos=True,
     pca_dims=(5, 20, None), descriptor_priors=("07_12",),
     drawn_priors=("07_12", "07_03"), speed_sizes=(200,), baseline_frames=20, rerun_search=False,
+    matrix_truths=("cmu-cc/cmu_07_03_walk.bvh",), matrix_priors=("cmu-cc/cmu_06_01_walk.bvh",
+                                                                 "cmu-cgspeed/cmu_131_03_mj_start_hop_stop.bvh"),
+    matrix_views=(90.0,), matrix_modes=("known",),
 )
 
 

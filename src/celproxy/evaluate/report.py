@@ -645,8 +645,50 @@ def _brief(S: Settings, summary: dict) -> list[str]:
     return L + [""] if len(L) > 2 else []
 
 
+def _matrix_section(S: Settings, matrix: dict | None, summary: dict) -> list[str]:
+    """7. The prior × truth matrix (issue 13): depth error per truth, view and prior, known and estimated camera."""
+    from .matrix import matrix_lines, summarize
+
+    if not matrix:
+        return []
+    L = ["## 7. The prior × truth matrix", "",
+         "Every shared walk of another subject is drawn as truth: 48 frames at 24 fps, 640×480, elevation 5°, "
+         "and a tracking camera about 4.5 m away, seen from the side (90°) or three quarters (45°). Every other "
+         "shared clip, in every rig, is fitted to it as prior, with the view searched. Each cell is the mean "
+         "|z − z_true| of the fitted prior in camera coordinates, in metres; with an estimated camera these "
+         "are the camera's own coordinates against the true camera's. *m* marks a cell where the fit chose "
+         "the mirrored prior. With the camera known, level 3 is solved as well, and its left wrist is "
+         "compared with level 1's (`celproxy.evaluate.matrix`; `benchmarks/bench_prior_fit.py` prints the "
+         "same matrix, beside the fit before issue 13 and an independent reference).", ""]
+    for mode, rows in matrix.items():
+        s = summarize(rows)
+        summary[f"matrix_{mode}"] = {k: v for k, v in s.items() if k not in ("failed", "worst")}
+        L += [f"### Camera {mode}", ""] + matrix_lines(rows) + [""]
+        w = s["worst"]
+        verdict = []
+        if w is not None:
+            verdict.append(f"Worst cell: **{w['depth']:.3f} m** (truth {w['truth']} at {w['view']:g}°, prior "
+                           f"{w['prior']}); mean {s['mean']:.3f} m over {s['cells'] - len(s['failed'])} cells.")
+        limit = 0.5 if mode == "known" else 1.0
+        verdict.append(f"Cells above {limit} m: {sum(1 for r in rows if 'error' not in r and r['depth'] > limit)}. "
+                       f"Walks by another subject: at most {s['walks_max']:.3f} m (issue 13 asks 0.10 m with the "
+                       f"camera known). The jumps, the hop and the shuffle: at most {s['jumpy_max']:.3f} m (0.30 m "
+                       f"asked). The mirrored prior was chosen in {s['mirrored']} cells; the truth is never "
+                       f"mirrored, but a walk mirrored is the same walk half a stride on. Time warps that "
+                       f"collapsed (more than 1 s of drawing onto less than a third of it): {s['collapsed']}. "
+                       f"Fit time: median {s['seconds_median']:.1f} s per cell.")
+        if s["wrist_gap_max"] is not None:
+            verdict.append(f"The skeleton's left wrist is at most {s['wrist_gap_max'] * 100:.1f} cm from level 1's "
+                           "left wrist, over every frame of every cell (issue 13 asks 15 cm).")
+        if s["failed"]:
+            verdict.append("Failed cells: " + "; ".join(f"{r['truth']} {r['view']:g}° {r['prior']}: {r['error']}"
+                                                       for r in s["failed"]))
+        L += [" ".join(verdict), ""]
+    return L
+
+
 def build_report(S: Settings, depth: dict, sweeps: dict, drawn: dict | None, speed: list[dict], elapsed: float,
-                 command: str) -> tuple[str, dict[str, bytes], dict]:
+                 command: str, matrix: dict | None = None) -> tuple[str, dict[str, bytes], dict]:
     """(markdown, figures {name: PNG bytes}, summary)."""
     import os
 
@@ -659,6 +701,7 @@ def build_report(S: Settings, depth: dict, sweeps: dict, drawn: dict | None, spe
     body += _sweep_section(S, depth, sweeps, figs, summary)
     body += _drawn_section(S, drawn, figs, summary)
     body += _speed_section(S, speed, figs, summary)
+    body += _matrix_section(S, matrix, summary)
     body += _problems(S, depth, sweeps, drawn, speed)
     brief = _brief(S, summary)
     head = ["# Evaluation", "",
@@ -676,7 +719,8 @@ def build_report(S: Settings, depth: dict, sweeps: dict, drawn: dict | None, spe
             "*The data used in this project was obtained from mocap.cs.cmu.edu. The database was created with "
             "funding from NSF EIA-0196217.*", "",
             "Contents: 1. depth from the prior (Fig. 19) · 2. the pose descriptor (Fig. 22) · 3. subspace size "
-            "(Fig. 23) · 4. robustness sweeps · 5. real drawings · 6. speed · what went wrong", ""] + brief
+            "(Fig. 23) · 4. robustness sweeps · 5. real drawings · 6. speed · 7. the prior × truth matrix · "
+            "what went wrong", ""] + brief
     md = "\n".join(head + body).rstrip() + "\n"
     summary["figures"] = sorted(figs)
     summary["seconds"] = elapsed

@@ -29,7 +29,7 @@ from typing import Mapping
 import numpy as np
 
 from ..config import INPUT_LIMITS
-from ..core.markers import detect_profile
+from ..core.rigs import match_rig, rest_positions
 from ..core.motion import Motion, forward_kinematics
 from ..core.rotations import euler_to_matrix, matrix_to_euler
 from ..core.skeleton import Skeleton
@@ -349,9 +349,16 @@ def _build_motion(joints, values, frame_time, source, units, up, translation, ma
     jt = trans if animated_translation else None
     raw_pos, _ = forward_kinematics(skel_raw, trans[:, 0], rot_local, jt)
 
-    # Guess units and up axis from the figure, through the marker profile when the rig is known.
+    # Guess units and up axis from the figure, through the rig match (names and structure, the rest
+    # pose then frame 0) when the rig is a humanoid.
     try:
-        prof = detect_profile(skel_raw.names, override=markers_map, source=source)
+        up_hint = None if up == "auto" else up_axis_rotation(up.lower()).T @ np.array([0.0, 1.0, 0.0])
+    except ValueError:
+        up_hint = None
+    try:
+        poses = np.stack([rest_positions(skel_raw.parents, offsets), raw_pos[0]])
+        prof = match_rig(skel_raw.names, skel_raw.parents, poses, markers_map, end_sites=skel_raw.end_sites,
+                         up=up_hint, source=source)
     except InputError:
         prof = None
     if prof is not None:

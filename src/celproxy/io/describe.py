@@ -8,14 +8,14 @@ from typing import Any
 
 import numpy as np
 
-from ..core.markers import MARKERS, detect_profile
+from ..core.markers import MARKERS
 from ..core.motion import is_reference_frame
 from ..errors import InputError
 from .bvh import read_bvh
 from .camera_json import camera_from_dict
 from .drawing_json import drawing_from_dict
 from .jsonfile import load_json
-from .mocap import read_markers_map
+from .mocap import match_motion_rig, read_markers_map
 
 __all__ = ["describe_file"]
 
@@ -62,7 +62,7 @@ def _describe_bvh(p: Path, markers_map: str | None) -> dict[str, Any]:
         "joint_names": [n for n, e in zip(motion.skeleton.names, motion.skeleton.end_sites) if not e],
     }
     try:
-        prof = detect_profile(motion.skeleton.names, override=mapping, source=str(p))
+        prof = match_motion_rig(motion, info, mapping, source=str(p))
     except InputError as exc:
         out["profile"] = None
         out["profile_error"] = exc.message
@@ -70,6 +70,11 @@ def _describe_bvh(p: Path, markers_map: str | None) -> dict[str, Any]:
     out["profile"] = prof.profile
     out["markers"] = {m: motion.skeleton.names[j] for m, j in zip(prof.markers, prof.joints)}
     out["markers_unmapped"] = list(prof.missing)
+    # how each marker was found (profile, name rule, structure, override), what the skeleton showed,
+    # and what the checks doubt (celproxy.core.rigs)
+    out["markers_how"] = dict(zip(prof.markers, prof.how))
+    out["rig_structure"] = prof.structure
+    out["rig_doubts"] = list(prof.doubts)
     pos = motion.markers(prof)
     head = pos[:, prof.markers.index("head"), 1]
     feet = [prof.markers.index(m) for m in ("l_ankle", "r_ankle", "l_toe", "r_toe") if m in prof.markers]

@@ -1,10 +1,18 @@
 """Registering the prior to the drawing under a known camera (METHOD.md step 3, "When the camera is known").
 
 With a layout camera (or in a synthetic test) the camera is not estimated; instead the time-aligned
-prior is placed in the camera's world: a rigid transform — a rotation ψ about the up axis and a
-horizontal translation (the prior's floor stays on the ground) — plus a smooth per-frame slide δ_i of
-the whole pose along the prior's own root path, so that a prior walking faster or slower than the
-drawn character stays under it. All are found by minimising the reprojection error (pixels).
+prior is placed in the camera's world: a similarity — a rotation ψ about the up axis, a horizontal
+translation (the prior's floor stays on the ground) and a size s about its centre on the floor — plus
+a smooth per-frame horizontal offset o_i of the whole pose, so that a prior that walks faster, slower
+or along another curve than the drawn character stays under it (a free path, smooth by its second
+difference: tying it to the prior's own path makes a few degrees of yaw error tilt the whole path in
+depth). All are found by minimising the reprojection error (pixels, a robust loss) with two more terms
+that keep the fit from running away where the floor no longer pins it (feet off the ground, a prior
+that hardly travels): a weak pull of log s towards 0 within hard bounds, and the projected size of the
+pose per frame held to the drawing's (a badly matching pose would otherwise shrink into the distance).
+
+:func:`fit_under_camera` alternates timing and registration and chooses between the prior as captured
+and mirrored geometrically by the fit.
 """
 
 from __future__ import annotations
@@ -13,64 +21,24 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.sparse import lil_matrix
 
 from ..config import REGISTRATION_WEIGHTS, RegistrationWeights
 from ..core.camera import Camera
 from ..core.rotations import rotation_y
 from ..errors import EstimationError
 
-__all__ = ["Registration", "RootPath", "register_prior"]
-
-
-@dataclass(frozen=True, eq=False)
-class RootPath:
-    """The prior's horizontal root path, parameterised by arc length.
-
-    xz : (N, 2) float, metres — the root's (x, z) per clip frame.
-    s : (N,) float, metres — cumulative arc length at each clip frame.
-    """
-
-    xz: np.ndarray
-    s: np.ndarray
-
-    @classmethod
-    def from_root(cls, root: np.ndarray) -> "RootPath":
-        """From the root's world positions (N, 3)."""
-        xz = np.asarray(root, float)[:, [0, 2]]
-        step = np.linalg.norm(np.diff(xz, axis=0), axis=1)
-        return cls(xz, np.concatenate([[0.0], np.cumsum(step)]))
-
-    def at_frames(self, frames: np.ndarray) -> np.ndarray:
-        """Arc length at fractional clip frames."""
-        return np.interp(frames, np.arange(len(self.s)), self.s)
-
-    def point(self, s: np.ndarray) -> np.ndarray:
-        """(…, 2) root (x, z) at arc length s; beyond the ends, straight on along the end direction."""
-        s = np.asarray(s, float)
-        if self.s[-1] < 1e-9:
-            return np.broadcast_to(self.xz[0], s.shape + (2,)).copy()
-        # arc length is non-decreasing; make it strictly increasing for interpolation
-        keep = np.concatenate([[True], np.diff(self.s) > 1e-9])
-        ss, xz = self.s[keep], self.xz[keep]
-        out = np.stack([np.interp(s, ss, xz[:, 0]), np.interp(s, ss, xz[:, 1])], axis=-1)
-        if len(ss) >= 2:
-            d0 = (xz[1] - xz[0]) / (ss[1] - ss[0])
-            d1 = (xz[-1] - xz[-2]) / (ss[-1] - ss[-2])
-            lo, hi = s < ss[0], s > ss[-1]
-            out[lo] = xz[0] + (s[lo] - ss[0])[:, None] * d0
-            out[hi] = xz[-1] + (s[hi] - ss[-1])[:, None] * d1
-        return out
+__all__ = ["Registration", "register_prior", "retime", "CameraFit", "fit_under_camera", "floor_shift"]
 
 
 @dataclass(frozen=True, eq=False)
 class Registration:
-    """The prior placed under a known camera.
+    """The prior placed under a known camera: X' = s R_y(ψ) (X − centre) + centre + translation + offset_i.
 
-    yaw : degrees about +Y (about the prior's mean root). translation : (3,) metres, y = 0.
-    scale : the prior's size change (about its centre on the floor; 1 when not fitted).
-    slide : (F,) metres along the prior's root path. points : (F, M, 3) metres, the registered prior.
-    rms_px : RMS reprojection error over visible markers; per_frame_px : (F,) the same per frame.
+    yaw : ψ, degrees about +Y. translation : (3,) metres, y = 0. scale : s (1 when not fitted).
+    slide : (F, 2) metres, the per-frame horizontal offset (x, z). points : (F, M, 3) metres, the
+    registered prior. rms_px : RMS reprojection error over visible markers; per_frame_px : (F,) the same
+    per frame. centre : (3,) metres, the prior's centre on the floor (y = 0). floor : metres added to the
+    prior's heights first (:func:`floor_shift`).
     """
 
     yaw: float
@@ -81,53 +49,63 @@ class Registration:
     rms_px: float
     per_frame_px: np.ndarray
     centre: np.ndarray
-    path: RootPath
+    floor: float = 0.0
 
-    def frame_offsets(self, prior_times: np.ndarray) -> np.ndarray:
-        """(F, 3) metres: what each frame adds after the scaled yaw about ``centre`` (the slide,
-        turned, plus the translation): X' = s R_y (X − centre) + centre + offset_i."""
-        zero = np.zeros((len(prior_times), 1, 3))
-        c = self.centre
-        turned = self.scale * (zero - c) @ rotation_y(np.radians(self.yaw)).T + c
-        return (self.apply(zero, prior_times) - turned)[:, 0]
+    def frame_offsets(self, prior_times: np.ndarray | None = None) -> np.ndarray:
+        """(F, 3) metres: what each frame adds after the scaled yaw about ``centre``:
+        X' = s R_y (X + floor − centre) + centre + offset_i (the translation plus the frame's offset)."""
+        off = np.zeros((len(self.slide), 3))
+        off[:, 0], off[:, 2] = self.slide[:, 0], self.slide[:, 1]
+        R = rotation_y(np.radians(self.yaw))
+        lift = self.scale * np.array([0.0, self.floor, 0.0]) @ R.T
+        return off + self.translation + lift
 
-    def apply(self, prior: np.ndarray, prior_times: np.ndarray) -> np.ndarray:
-        """The same transform (yaw, translation, slide) applied to the prior at other clip times.
-
-        prior : (F, M, 3) metres, the prior's markers at ``prior_times`` (F,). Returns (F, M, 3).
-        """
-        params = np.concatenate([[np.radians(self.yaw), self.translation[0], self.translation[2], np.log(self.scale)],
-                                 self.slide])
-        return _apply(params, prior, self.centre, self.path, self.path.at_frames(prior_times))
+    def apply(self, prior: np.ndarray, prior_times: np.ndarray | None = None) -> np.ndarray:
+        """The same transform applied to the prior at other clip times. prior : (F, M, 3) → (F, M, 3)."""
+        R = rotation_y(np.radians(self.yaw))
+        return self.scale * (prior - self.centre) @ R.T + self.centre + self.frame_offsets()[:, None, :]
 
 
 N_GLOBAL = 4  # yaw (rad), tx, tz (m), log scale
 
 
-def _apply(params, prior, centre, path, s0):
-    """params: [ψ, tx, tz, log s, δ_0 .. δ_F-1]; prior (F, M, 3) → registered (F, M, 3)."""
+def _apply(params, prior, centre):
+    """params: [ψ, tx, tz, log s, (o_x, o_z) per frame]; prior (F, M, 3) → registered (F, M, 3)."""
     F = prior.shape[0]
     psi, tx, tz, log_s = params[:N_GLOBAL]
-    delta = params[N_GLOBAL:N_GLOBAL + F]
-    R = rotation_y(psi)
-    sc = np.exp(log_s)
-    moved = sc * (prior - centre) @ R.T + centre
-    shift = path.point(s0 + delta) - path.point(s0)  # (F, 2) along the prior's own path
+    o = params[N_GLOBAL:].reshape(F, 2) if len(params) > N_GLOBAL else np.zeros((F, 2))
     off = np.zeros((F, 3))
-    off[:, 0], off[:, 2] = shift[:, 0], shift[:, 1]
-    off = sc * off @ R.T + np.array([tx, 0.0, tz])
-    return moved + off[:, None, :]
+    off[:, 0], off[:, 2] = o[:, 0] + tx, o[:, 1] + tz
+    return np.exp(log_s) * (prior - centre) @ rotation_y(psi).T + centre + off[:, None, :]
+
+
+def floor_shift(prior: np.ndarray, names: tuple[str, ...], band: float) -> float:
+    """Metres to add to a prior's heights so that its feet reach the floor.
+
+    Rigs put the ankle and toe joints at different heights above the sole (2 to 10 cm in the shared
+    clips); at a low camera every centimetre of floor error is several of depth. When the lowest foot
+    marker (its 2nd percentile over the clip) stays higher than ``band`` above y = 0, the prior is
+    lowered to ``band``; a prior whose feet already reach the floor is left as it is.
+
+    prior : (N, M, 3) metres; names : (M,). Returns a shift ≤ 0 (0 without foot markers).
+    """
+    feet = [names.index(m) for m in ("l_toe", "r_toe", "l_ankle", "r_ankle") if m in names]
+    if not feet:
+        return 0.0
+    low = float(np.percentile(prior[:, feet, 1].min(axis=1), 2))
+    return -(low - band) if low > band else 0.0
 
 
 def register_prior(
     drawn: np.ndarray,
     camera: Camera,
     prior: np.ndarray,
-    root: np.ndarray,
-    prior_times: np.ndarray,
+    prior_times: np.ndarray | None = None,
     *,
     weights: RegistrationWeights = REGISTRATION_WEIGHTS,
     slide: bool = True,
+    start: "Registration | None" = None,
+    floor: float = 0.0,
 ) -> Registration:
     """Place the time-aligned prior in the camera's world.
 
@@ -136,9 +114,11 @@ def register_prior(
     drawn : (F, M, 2) float, pixels, NaN where missing
     camera : Camera with F frames or one (static)
     prior : (F, M, 3) float, metres: the prior's markers at the time-aligned frames (its own world)
-    root : (N, 3) float, metres: the prior clip's root position per clip frame (for the slide)
-    prior_times : (F,) float: fractional clip frame of each drawn frame
-    slide : also fit the per-frame slide (False: the rigid transform alone)
+    prior_times : (F,) float, fractional clip frames (kept with the result; the fit does not need them)
+    slide : also fit the per-frame horizontal offset (False: the similarity alone)
+    start : an earlier registration of the same prior (another timing): its transform is the start and
+        the yaw starts are skipped
+    floor : metres added to the prior's heights first (:func:`floor_shift`)
 
     With ``weights.fit_scale`` the prior may also change size about its centre on the floor (its feet
     stay on the ground, which is what makes size and distance tell apart under a known camera): a
@@ -150,35 +130,229 @@ def register_prior(
         raise EstimationError(f"registration: only {int(vis.sum())} drawn markers in all; need at least 4")
     cam = camera.frames(F)
     target = np.where(vis[..., None], drawn, 0.0)
-    path = RootPath.from_root(root)
-    s0 = path.at_frames(prior_times)
+    prior = np.asarray(prior, float) + np.array([0.0, floor, 0.0])
     centre = prior.reshape(-1, 3).mean(axis=0) * np.array([1.0, 0.0, 1.0])  # on the floor: y = 0
-    n_slide = F if slide else 0
+    model = _Model(vis, target, cam, prior, centre, weights, slide)
+    lo_s, hi_s = model.log_scale_bounds
+    big = np.inf
+    lb = np.array([-big, -big, -big, lo_s])
+    ub = np.array([big, big, big, hi_s])
 
-    scale_weight = weights.scale_prior if weights.fit_scale else 1e6  # fixed at 1 unless fitted
+    def clipped(g):
+        g = np.array(g, float)
+        g[3] = np.clip(g[3], lo_s + 1e-9, hi_s - 1e-9)
+        return g
 
-    def residuals(p):
-        full = np.concatenate([p[:N_GLOBAL], p[N_GLOBAL:] if slide else np.zeros(F)])
-        x = cam.project(_apply(full, prior, centre, path, s0))
-        r = np.where(vis[..., None], np.nan_to_num(x - target, nan=1e4), 0.0).ravel()
-        r = np.concatenate([r, [scale_weight * p[3]]])
-        if not slide:
-            return r
-        d = p[N_GLOBAL:]
-        extra = [weights.slide_size * d]
-        if F >= 3:
-            extra.append(weights.slide_smoothness * (d[2:] - 2 * d[1:-1] + d[:-2]))
-        return np.concatenate([r] + extra)
+    n_off = 2 * F if slide else 0
+    lsq = dict(method="trf", loss=weights.loss, f_scale=weights.loss_scale, x_scale="jac")
+    if start is not None:
+        g = clipped([np.radians(start.yaw), start.translation[0], start.translation[2], np.log(start.scale)])
+        x0 = np.concatenate([g, start.slide.ravel() if slide and start.slide.shape == (F, 2) else np.zeros(n_off)])
+        best = None
+    else:
+        best = None
+        starts = [clipped(model.initial(psi0)) for psi0 in np.linspace(-np.pi, np.pi, weights.yaw_starts, endpoint=False)]
+        # only the most promising starts are refined (robust cost of the start itself)
+        rho = [_soft_l1_cost(model.rigid_residuals(g), weights.loss_scale) for g in starts]
+        for k in np.argsort(rho)[:weights.yaw_refined]:
+            rigid = least_squares(model.rigid_residuals, starts[k], jac=model.rigid_jacobian, bounds=(lb, ub),
+                                  max_nfev=100, **lsq)
+            if best is None or rigid.cost < best.cost:
+                best = rigid
+        x0 = np.concatenate([best.x, np.zeros(n_off)])
+    if slide:
+        sol = least_squares(model.residuals, x0, jac=model.jacobian, max_nfev=100,
+                            bounds=(np.concatenate([lb, np.full(n_off, -big)]),
+                                    np.concatenate([ub, np.full(n_off, big)])), **lsq)
+        x = sol.x
+    else:
+        x = x0[:N_GLOBAL] if best is None else best.x
+    pts = _apply(x, prior, centre)
+    err = np.linalg.norm(cam.project(pts) - drawn, axis=-1)
+    per_frame = np.sqrt(np.nanmean(np.where(vis, err, np.nan) ** 2, axis=1))
+    rms = float(np.sqrt(np.nanmean(np.where(vis, err, np.nan) ** 2)))
+    if not np.isfinite(rms):
+        raise EstimationError("registration: the prior could not be placed in front of the camera")
+    offsets = x[N_GLOBAL:].reshape(F, 2) if slide else np.zeros((F, 2))
+    return Registration(float(np.degrees(x[0])), np.array([x[1], 0.0, x[2]]), float(np.exp(x[3])),
+                        offsets.copy(), pts, rms, per_frame, centre, float(floor))
 
-    # initial translation for a yaw: put the prior's marker centroid on the drawn centroid's ray, at
-    # the depth where its apparent size matches the drawing's
-    f = cam.K[:, 0, 0]
 
-    def initial(psi):
+def _soft_l1_cost(r: np.ndarray, scale: float) -> float:
+    """least_squares' soft-L1 cost of residuals ``r`` at ``scale``."""
+    z = (r / scale) ** 2
+    return float(scale ** 2 * np.sum(2.0 * (np.sqrt(1.0 + z) - 1.0)))
+
+
+#: Sequences up to this many frames get a dense Jacobian (cheaper to build); longer ones a sparse one.
+_DENSE_FRAMES = 120
+
+#: Depth below which a registered point counts as at (or behind) the camera: its projection is taken
+#: at this depth, so the residuals stay finite and large.
+_Z_MIN = 0.05
+
+
+class _Model:
+    """The registration's residuals and their exact Jacobian (rows: reprojection (F·M·2, zero where not
+    drawn), the scale prior, the image size per frame (F), then with the offsets their size (2F) and
+    smoothness (2(F−2)); columns: ψ, tx, tz, log s, then (o_x, o_z) per frame).
+
+    Written out rather than left to finite differences: the Jacobian is one batched evaluation, where
+    differences cost one residual evaluation per column group, and the registration runs for every
+    labelling and timing round.
+    """
+
+    def __init__(self, vis, target, cam, prior, centre, weights, slide):
+        self.vis, self.target, self.cam, self.prior = vis, target, cam, prior
+        self.centre, self.w, self.slide = centre, weights, slide
+        self.F, self.M = vis.shape
+        self.scale_weight = weights.scale_prior if weights.fit_scale else 1e6  # fixed at 1 unless fitted
+        self.log_scale_bounds = ((np.log(weights.scale_bounds[0]), np.log(weights.scale_bounds[1]))
+                                 if weights.fit_scale else (-1e-9, 1e-9))
+        n = vis.sum(1)
+        self.n_vis = np.maximum(n, 1)
+        d = target - (target * vis[..., None]).sum(1, keepdims=True) / self.n_vis[:, None, None]
+        self.sigma_drawn = np.sqrt(((d ** 2).sum(-1) * vis).sum(1) / self.n_vis)
+        self.sized = (n >= 2) & (self.sigma_drawn > 1e-6)  # frames whose image size is measured
+
+    def _terms(self, p, with_jac):
+        F, M = self.F, self.M
+        psi, tx, tz, log_s = p[:N_GLOBAL]
         R = rotation_y(psi)
-        moved = (prior - centre) @ R.T + centre
+        c, sn = np.cos(psi), np.sin(psi)
+        dR = np.array([[-sn, 0.0, c], [0.0, 0.0, 0.0], [-c, 0.0, -sn]])
+        sc = np.exp(log_s)
+        B = self.prior - self.centre
+        Xw = _apply(p if self.slide else p[:N_GLOBAL], self.prior, self.centre)
+        Xc = np.einsum("fij,fmj->fmi", self.cam.R, Xw) + self.cam.t[:, None, :]
+        z = np.maximum(Xc[..., 2], _Z_MIN)
+        q = Xc[..., :2] / z[..., None]
+        K2 = self.cam.K[:, :2, :2]
+        u = np.einsum("fij,fmj->fmi", K2, q) + self.cam.K[:, None, :2, 2]
+        out = {"u": u}
+        if not with_jac:
+            return out
+        # du/dXw = K2 · dq/dXc · Rc  (F, M, 2, 3)
+        dq = np.zeros((F, M, 2, 3))
+        dq[..., 0, 0] = 1.0 / z
+        dq[..., 1, 1] = 1.0 / z
+        dq[..., 0, 2] = -Xc[..., 0] / z ** 2
+        dq[..., 1, 2] = -Xc[..., 1] / z ** 2
+        du_dX = np.einsum("fab,fmbc,fcd->fmad", K2, dq, self.cam.R)
+        dX = np.zeros((F, M, 3, N_GLOBAL))
+        dX[..., :, 0] = sc * B @ dR.T
+        dX[..., 0, 1] = 1.0
+        dX[..., 2, 2] = 1.0
+        dX[..., :, 3] = sc * B @ R.T
+        out["du_global"] = np.einsum("fmad,fmdk->fmak", du_dX, dX)  # (F, M, 2, 4)
+        out["du_offset"] = du_dX[..., [0, 2]]  # (F, M, 2, 2): the frame's own o_x, o_z
+        return out
+
+    def _size(self, u, du=None):
+        """log(σ_projected / σ_drawn) per frame, and its derivative along ``du`` (F, M, 2, K) → (F, K)."""
+        vis, n = self.vis, self.n_vis
+        ub = (u * vis[..., None]).sum(1, keepdims=True) / n[:, None, None]
+        d = (u - ub) * vis[..., None]
+        var = np.maximum((d ** 2).sum((1, 2)) / n, 1e-12)
+        r = np.where(self.sized, 0.5 * np.log(var) - np.log(np.where(self.sized, self.sigma_drawn, 1.0)), 0.0)
+        if du is None:
+            return r, None
+        dr = np.einsum("fma,fmak->fk", d, du) / (n * var)[:, None]
+        return r, np.where(self.sized[:, None], dr, 0.0)
+
+    def rigid_residuals(self, g):
+        return self._residuals(g, rigid=True)
+
+    def rigid_jacobian(self, g):
+        return self._jacobian(g, rigid=True)
+
+    def residuals(self, p):
+        return self._residuals(p, rigid=not self.slide)
+
+    def jacobian(self, p):
+        return self._jacobian(p, rigid=not self.slide)
+
+    def _residuals(self, p, rigid):
+        t = self._terms(p if not rigid else p[:N_GLOBAL], False)
+        rep = np.where(self.vis[..., None], t["u"] - self.target, 0.0).ravel()
+        size, _ = self._size(t["u"])
+        parts = [rep, [self.scale_weight * p[3]], self.w.size_weight * size]
+        if not rigid:
+            o = p[N_GLOBAL:].reshape(self.F, 2)
+            parts.append(self.w.slide_size * o.ravel())
+            if self.F >= 3:
+                parts.append(self.w.slide_smoothness * (o[2:] - 2 * o[1:-1] + o[:-2]).ravel())
+        return np.concatenate(parts)
+
+    def _jacobian(self, p, rigid):
+        from scipy.sparse import coo_matrix, csr_matrix, diags, hstack, kron, vstack
+
+        F, M = self.F, self.M
+        if not rigid and F <= _DENSE_FRAMES:
+            return self._dense_jacobian(p)
+        t = self._terms(p if not rigid else p[:N_GLOBAL], True)
+        v = self.vis[..., None, None]
+        Jg = (t["du_global"] * v).reshape(F * M * 2, N_GLOBAL)
+        _, dsize_g = self._size(t["u"], t["du_global"])
+        rows_g = np.vstack([Jg, [[0.0, 0.0, 0.0, self.scale_weight]], self.w.size_weight * dsize_g])
+        if rigid:
+            return rows_g
+        do = t["du_offset"] * v  # (F, M, 2, 2)
+        rr = np.repeat(np.arange(F * M * 2), 2)
+        cc = (np.arange(F)[:, None, None, None] * 2 + np.arange(2)[None, None, None, :]) * np.ones((F, M, 2, 2), int)
+        J_rep_o = coo_matrix((do.ravel(), (rr, cc.ravel())), shape=(F * M * 2, 2 * F))
+        # the size term of frame i depends on frame i's offset: (F, 2) derivatives on a block diagonal
+        _, ds = self._size(t["u"], t["du_offset"])
+        J_size_o = coo_matrix((self.w.size_weight * ds.ravel(), (np.repeat(np.arange(F), 2), np.arange(2 * F))),
+                              shape=(F, 2 * F))
+        top = hstack([csr_matrix(rows_g), vstack([J_rep_o, csr_matrix((1, 2 * F)), J_size_o])])
+        reg = [diags(np.full(2 * F, self.w.slide_size))]
+        n_reg = 2 * F
+        if F >= 3:
+            D2 = diags([np.ones(F - 2), -2 * np.ones(F - 2), np.ones(F - 2)], [0, 1, 2], shape=(F - 2, F))
+            reg.append(self.w.slide_smoothness * kron(D2, np.eye(2)))
+            n_reg += 2 * (F - 2)
+        bottom = hstack([csr_matrix((n_reg, N_GLOBAL)), vstack(reg)])
+        return vstack([top, bottom]).tocsr()
+
+    def _dense_jacobian(self, p):
+        """The same Jacobian as a dense array (short sequences: cheaper than building the sparse one)."""
+        F, M = self.F, self.M
+        t = self._terms(p, True)
+        v = self.vis[..., None, None]
+        n_rep = F * M * 2
+        n_rows = n_rep + 1 + F + 2 * F + (2 * (F - 2) if F >= 3 else 0)
+        J = np.zeros((n_rows, N_GLOBAL + 2 * F))
+        J[:n_rep, :N_GLOBAL] = (t["du_global"] * v).reshape(n_rep, N_GLOBAL)
+        J[n_rep, 3] = self.scale_weight
+        _, dsize_g = self._size(t["u"], t["du_global"])
+        r0 = n_rep + 1
+        J[r0:r0 + F, :N_GLOBAL] = self.w.size_weight * dsize_g
+        do = (t["du_offset"] * v).reshape(F, M * 2, 2)
+        for c in range(2):  # frame i's rows, frame i's (o_x, o_z) columns
+            J[np.arange(n_rep).reshape(F, M * 2), N_GLOBAL + 2 * np.arange(F)[:, None] + c] = do[..., c]
+        _, ds = self._size(t["u"], t["du_offset"])
+        J[r0 + np.repeat(np.arange(F), 2), N_GLOBAL + np.arange(2 * F)] = self.w.size_weight * ds.ravel()
+        r1 = r0 + F
+        J[r1 + np.arange(2 * F), N_GLOBAL + np.arange(2 * F)] = self.w.slide_size
+        if F >= 3:
+            r2 = r1 + 2 * F
+            k = np.arange(F - 2)
+            for c in range(2):
+                rows = r2 + 2 * k + c
+                for off, w in ((0, 1.0), (1, -2.0), (2, 1.0)):
+                    J[rows, N_GLOBAL + 2 * (k + off) + c] = self.w.slide_smoothness * w
+        return J
+
+    def initial(self, psi):
+        """[ψ, tx, tz, 0]: the prior's marker centroid on the drawn centroid's ray, at the depth where its
+        apparent size matches the drawing's (the median over the frames)."""
+        cam, vis, drawn = self.cam, self.vis, self.target
+        R = rotation_y(psi)
+        moved = (self.prior - self.centre) @ R.T + self.centre
         T = []
-        for i in range(F):
+        f = cam.K[:, 0, 0]
+        for i in range(self.F):
             v = vis[i]
             if v.sum() < 2:
                 continue
@@ -193,43 +367,139 @@ def register_prior(
             T.append(goal - moved[i, v].mean(0))
         if not T:
             raise EstimationError("registration: no frame has two or more drawn markers apart")
-        T = np.mean(T, axis=0)
+        T = np.median(T, axis=0)
         return np.array([psi, T[0], T[2], 0.0])
 
-    sparsity = None
-    if slide:
-        G = N_GLOBAL
-        n_res = F * M * 2 + 1 + F + max(F - 2, 0)
-        sparsity = lil_matrix((n_res, G + F), dtype=int)
-        sparsity[:, :G] = 1
-        for i in range(F):
-            sparsity[i * M * 2:(i + 1) * M * 2, G + i] = 1
-        base = F * M * 2 + 1
-        for i in range(F):
-            sparsity[base + i, G + i] = 1
-        base += F
-        for k in range(F - 2):
-            sparsity[base + k, G + k:G + k + 3] = 1
 
-    best = None
-    for psi0 in np.linspace(-np.pi, np.pi, weights.yaw_starts, endpoint=False):
-        g = initial(psi0)
-        rigid = least_squares(lambda q: residuals(np.concatenate([q, np.zeros(n_slide)])), g, max_nfev=200)
-        if best is None or rigid.cost < best.cost:
-            best = rigid
-    x0 = np.concatenate([best.x, np.zeros(n_slide)])
-    if slide:
-        sol = least_squares(residuals, x0, jac_sparsity=sparsity, method="trf", x_scale="jac", max_nfev=300,
-                            loss=weights.loss, f_scale=weights.loss_scale)
-        x = sol.x
-    else:
-        x = best.x
-    full = np.concatenate([x[:N_GLOBAL], x[N_GLOBAL:] if slide else np.zeros(F)])
-    pts = _apply(full, prior, centre, path, s0)
-    err = np.linalg.norm(cam.project(pts) - drawn, axis=-1)
-    per_frame = np.sqrt(np.nanmean(np.where(vis, err, np.nan) ** 2, axis=1))
-    rms = float(np.sqrt(np.nanmean(np.where(vis, err, np.nan) ** 2)))
-    if not np.isfinite(rms):
-        raise EstimationError("registration: the prior could not be placed in front of the camera")
-    return Registration(float(np.degrees(full[0])), np.array([full[1], 0.0, full[2]]), float(np.exp(full[3])),
-                        full[N_GLOBAL:].copy(), pts, rms, per_frame, centre, path)
+def retime(drawn: np.ndarray, camera: Camera, prior: np.ndarray, registration: Registration, times: np.ndarray,
+           prior_fps: float, drawn_fps: float, *, reach_s: float, settings=None) -> np.ndarray:
+    """The prior's timing under a registration: each drawn frame against every clip frame near its time.
+
+    Every clip frame within ``reach_s`` seconds of a drawn frame's current time is placed by the
+    registration (its turn, size and that drawn frame's own offset), projected through the drawn
+    frame's camera and compared with the drawing in pixels, both centred on their visible markers (the
+    pose, not where it stands: a slower or faster prior is placed by the slide, not by the timing). A
+    slope-constrained warp (:func:`~celproxy.prior.timewarp.warp_path`) over those costs gives a time per
+    drawn frame, refined to a sub-frame by a parabola through its neighbours' costs.
+
+    drawn (F, M, 2) px; prior (N, M, 3) m, the clip in the registration's columns; times (F,) clip frames.
+    Returns (F,) clip frames, monotone.
+    """
+    from ..config import WARP_SETTINGS
+    from .timewarp import PRIOR_OVERSAMPLING, steps_for, warp_path
+
+    settings = WARP_SETTINGS if settings is None else settings
+    F, M = drawn.shape[:2]
+    N = prior.shape[0]
+    vis = ~np.isnan(drawn[..., 0])
+    cam = camera.frames(F)
+    step = prior_fps / (drawn_fps * PRIOR_OVERSAMPLING)  # clip frames per sample
+    samples = np.arange(0.0, N - 1 + 1e-9, step)
+    S = len(samples)
+    reach = int(np.ceil(reach_s * drawn_fps * PRIOR_OVERSAMPLING))
+    centre_idx = np.searchsorted(samples, times)
+    B = 2 * reach + 1
+    js = np.clip(centre_idx[:, None] + np.arange(-reach, reach + 1)[None, :], 0, S - 1)  # (F, B)
+    t = samples[js]
+    lo = np.floor(t).astype(int)
+    hi = np.minimum(lo + 1, N - 1)
+    w = (t - lo)[..., None, None]
+    X = (1 - w) * prior[lo] + w * prior[hi]  # (F, B, M, 3)
+    R = rotation_y(np.radians(registration.yaw))
+    c = registration.centre
+    off = registration.frame_offsets(times)  # (F, 3)
+    Xw = registration.scale * (X - c) @ R.T + c + off[:, None, None, :]
+    Xc = np.einsum("fij,fbmj->fbmi", cam.R, Xw) + cam.t[:, None, None, :]
+    z = Xc[..., 2:3]
+    uv = np.einsum("fij,fbmj->fbmi", cam.K[:, :2, :2], Xc[..., :2] / np.where(np.abs(z) < 1e-9, 1e-9, z)) \
+        + cam.K[:, None, None, :2, 2]
+    d = np.where(vis[..., None], drawn, 0.0)
+    n = np.maximum(vis.sum(1), 1)[:, None]
+    dc = d - (d * vis[..., None]).sum(1, keepdims=True) / n[..., None]
+    uc = uv - (uv * vis[:, None, :, None]).sum(2, keepdims=True) / n[:, None, :, None]
+    err = ((uc - dc[:, None]) ** 2).sum(-1) * vis[:, None, :]
+    band_cost = err.sum(-1) / n  # (F, B) mean squared px
+    band_cost[(z[..., 0] <= 0).any(-1)] = np.inf
+    cost = np.full((F, S), np.inf)
+    np.put_along_axis(cost, js, band_cost, axis=1)
+    lo_s, hi_s = steps_for(settings)
+    try:
+        j, _ = warp_path(cost, lo_s, hi_s, settings.hold_penalty)
+    except Exception:
+        return np.asarray(times, float)
+    # sub-sample: a parabola through the costs of the neighbouring samples
+    out = samples[j].astype(float)
+    inner = (j > 0) & (j < S - 1)
+    i = np.flatnonzero(inner)
+    c0, c1, c2 = cost[i, j[i] - 1], cost[i, j[i]], cost[i, j[i] + 1]
+    ok = np.isfinite(c0) & np.isfinite(c2)
+    c0, c2 = np.where(ok, c0, c1), np.where(ok, c2, c1)
+    den = c0 - 2 * c1 + c2
+    shift = np.where(ok & (den > 0), 0.5 * (c0 - c2) / np.where(den > 0, den, 1.0), 0.0)
+    out[i] = out[i] + np.clip(shift, -0.5, 0.5) * step
+    from .timewarp import smooth_times
+
+    return np.clip(smooth_times(out, settings.smoothing), 0.0, N - 1.0)
+
+
+@dataclass(frozen=True, eq=False)
+class CameraFit:
+    """The prior fitted under a known camera: the registration, the timing, the labelling chosen.
+
+    times : (F,) clip frames. mirrored : the prior mirrored geometrically (reflected, left/right swapped).
+    rms_px : robust reprojection RMS of the chosen labelling; other_rms_px : the other labelling's.
+    """
+
+    registration: Registration
+    times: np.ndarray
+    mirrored: bool
+    rms_px: float
+    other_rms_px: float | None
+
+
+def fit_under_camera(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
+                     names: tuple[str, ...], times: np.ndarray, prior_fps: float, drawn_fps: float, *,
+                     weights: RegistrationWeights = REGISTRATION_WEIGHTS, labellings=(False, True)) -> CameraFit:
+    """Register the prior under a known camera, alternating timing and registration, for each labelling.
+
+    For each labelling (as captured, and mirrored geometrically): register (rigid from several yaw
+    starts, then with the slide), re-time under the registration (:func:`retime`), register again from
+    there, ``weights.timing_rounds`` times. The labelling whose registration reprojects best is kept —
+    the mirrored one only when it is better by ``weights.mirror_margin`` (the other's RMS is returned
+    too, to report the margin). No registration runs inside the timing
+    search: re-timing costs one batched projection.
+
+    drawn (F, M, 2) px; prior (N, M, 3) m, the clip in ``names`` columns (as captured); times (F,) clip
+    frames, a first timing (the view search's warp). The prior's feet are first brought to the floor
+    (:func:`floor_shift`).
+    """
+    from .view import reflect_prior
+
+    results = []
+    floor = floor_shift(prior, names, weights.floor_band)
+    for mirrored in labellings:
+        P = reflect_prior(prior, names) if mirrored else prior
+        t = np.asarray(times, float)
+        reg = register_prior(drawn, camera, _at(P, t), t, weights=weights, floor=floor)
+        for _ in range(weights.timing_rounds):
+            t = retime(drawn, camera, P, reg, t, prior_fps, drawn_fps, reach_s=weights.timing_reach_s)
+            reg = register_prior(drawn, camera, _at(P, t), t, weights=weights, start=reg, floor=floor)
+        results.append((mirrored, reg, t))
+    rms = [r[1].rms_px for r in results]
+    # the prior as captured unless the mirrored one fits clearly better: a walk mirrored is the walk half a
+    # stride on, and fits about as well; the performance as captured is the likelier
+    score = [r * (1.0 - weights.mirror_margin) if not m else r for r, (m, _, _) in zip(rms, results)]
+    k = int(np.argmin(score))
+    mirrored, reg, t = results[k]
+    other = [rms[i] for i in range(len(results)) if i != k]
+    return CameraFit(reg, t, mirrored, rms[k], other[0] if other else None)
+
+
+def _at(prior: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Markers at fractional clip frames, linearly interpolated. (N, M, 3) → (F, M, 3)."""
+    n = prior.shape[0]
+    t = np.clip(np.asarray(times, float), 0, n - 1)
+    lo = np.floor(t).astype(int)
+    hi = np.minimum(lo + 1, n - 1)
+    w = (t - lo)[:, None, None]
+    return (1 - w) * prior[lo] + w * prior[hi]

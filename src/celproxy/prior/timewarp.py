@@ -17,10 +17,11 @@ from dataclasses import dataclass
 import numpy as np
 from dtaidistance import dtw, dtw_ndim
 
+from ..config import WARP_SETTINGS, WarpSettings
 from ..errors import EstimationError
 
 __all__ = ["TimeWarp", "FEATURE_MIN_VISIBLE", "PRIOR_OVERSAMPLING", "feature_columns", "normalised_pose",
-           "fill_gaps", "resample", "time_warp"]
+           "fill_gaps", "resample", "time_warp", "warp_path", "pose_distances", "steps_for", "smooth_times"]
 
 #: A marker enters the DTW feature when it is drawn in at least this fraction of the frames.
 FEATURE_MIN_VISIBLE: float = 0.5
@@ -93,6 +94,90 @@ def resample(points: np.ndarray, fps: float, rate: float) -> tuple[np.ndarray, n
     return (1 - w) * points[lo] + w * points[hi], s
 
 
+def steps_for(settings: WarpSettings = WARP_SETTINGS, oversampling: int = PRIOR_OVERSAMPLING) -> tuple[int, int]:
+    """(min, max) prior samples a drawn frame may advance, for prior samples ``oversampling`` per drawn frame."""
+    lo = 0 if settings.allow_hold else max(int(np.floor(settings.min_speed * oversampling)), 1)
+    hi = max(int(np.ceil(settings.max_speed * oversampling)), lo + 1)
+    return lo, hi
+
+
+def smooth_times(times: np.ndarray, half_window: int) -> np.ndarray:
+    """A monotone time per drawn frame, its frame-to-frame jitter averaged out.
+
+    The warp picks one prior sample per drawn frame, so consecutive steps jump between the allowed
+    sizes; a moving average over ±``half_window`` frames keeps the timing monotone and its speed steady,
+    which is what the prior's motion, and a cloth simulated on it, needs. Near the ends the window
+    shrinks symmetrically (the first and last frames stay as they are), so a steady timing is unchanged.
+    """
+    t = np.asarray(times, float)
+    if half_window < 1 or len(t) < 3:
+        return np.maximum.accumulate(t)
+    F = len(t)
+    i = np.arange(F)
+    h = np.minimum(np.minimum(i, F - 1 - i), half_window)
+    c = np.concatenate([[0.0], np.cumsum(t)])
+    return np.maximum.accumulate((c[i + h + 1] - c[i - h]) / (2 * h + 1))
+
+
+def pose_distances(fd: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """Euclidean distances between every drawn feature (F, D) and every prior feature (S, D): (F, S)."""
+    d2 = (fd ** 2).sum(1)[:, None] + (fp ** 2).sum(1)[None, :] - 2.0 * fd @ fp.T
+    return np.sqrt(np.maximum(d2, 0.0))
+
+
+def warp_path(cost: np.ndarray, min_step: int, max_step: int, hold_penalty: float = 0.0) -> tuple[np.ndarray, float]:
+    """The cheapest monotone match of every drawn frame to one prior sample, with bounded steps.
+
+    Subsequence DTW with a slope constraint: drawn frame i is matched with sample j_i, where
+    j_0 is free (the drawing may start anywhere in the prior), j_i − j_{i−1} ∈ [min_step, max_step], and
+    the total Σ cost[i, j_i] (+ ``hold_penalty`` per step of 0) is least; the end is free too.
+
+    Written here because dtaidistance, the DTW library used for the banded warp, has no step
+    constraint: its paths may hold either series still for any length, which lets a whole drawing fold
+    onto a single prior pose. The recursion is vectorised over the prior samples (F × (max_step −
+    min_step + 1) array operations of length S).
+
+    Parameters
+    ----------
+    cost : (F, S) float, the distance of drawn frame i to prior sample j (inf where not allowed).
+    min_step, max_step : int, samples per drawn frame.
+    hold_penalty : added for each step of 0 (only when ``min_step`` is 0).
+
+    Returns
+    -------
+    (j (F,) int, the total cost)
+    """
+    F, S = cost.shape
+    if S < 1 + min_step * (F - 1):
+        raise EstimationError(f"time warp: the prior has {S} samples, too few for {F} drawn frames advancing at "
+                              f"least {min_step} sample(s) each; use a longer prior or allow holds")
+    D = cost[0].astype(float).copy()
+    back = np.zeros((F, S), dtype=np.int16)
+    n_steps = max_step - min_step + 1
+    # predecessor of sample j by step s is j − s: a window over D padded with max_step infinities
+    pen = np.zeros(n_steps)
+    if min_step == 0:
+        pen[0] = hold_penalty
+    padded = np.full(S + max_step, np.inf)
+    for i in range(1, F):
+        padded[max_step:] = D
+        # window j holds D[j − max_step .. j]; its entry k is the step s = max_step − k: read k from
+        # max_step − min_step down to 0, so that column q is the step min_step + q
+        cand = np.lib.stride_tricks.sliding_window_view(padded, max_step + 1)[:S, max_step - min_step::-1] + pen
+        q = np.argmin(cand, axis=1)
+        D = cand[np.arange(S), q] + cost[i]
+        back[i] = q + min_step
+    j_end = int(np.argmin(D))
+    total = float(D[j_end])
+    if not np.isfinite(total):
+        raise EstimationError("time warp: no path satisfies the step bounds")
+    path = np.empty(F, dtype=int)
+    path[-1] = j_end
+    for i in range(F - 1, 0, -1):
+        path[i - 1] = path[i] - back[i, path[i]]
+    return path, total
+
+
 def time_warp(
     drawn: np.ndarray,
     drawn_fps: float,
@@ -102,6 +187,7 @@ def time_warp(
     band: int | None = None,
     columns: np.ndarray | None = None,
     open_ends: bool = True,
+    settings: WarpSettings = WARP_SETTINGS,
 ) -> TimeWarp:
     """Align a projected prior to the drawing.
 
@@ -121,8 +207,11 @@ def time_warp(
     columns : (K,) int, optional
         Marker columns for the feature; default :func:`feature_columns` of the drawing.
     open_ends : bool
-        The drawing may match any stretch of the prior (its start and end are free: subsequence
-        DTW by psi-relaxation). False: the whole prior is matched to the whole drawing.
+        The drawing may match any stretch of the prior (its start and end are free): the slope-
+        constrained subsequence warp of :func:`warp_path` (each drawn frame advances the prior by
+        ``settings.min_speed`` to ``max_speed`` of its own pace). False: the whole prior is matched to
+        the whole drawing (dtaidistance's DTW).
+    settings : WarpSettings
 
     Returns
     -------
@@ -147,7 +236,15 @@ def time_warp(
     if band is not None:
         open_ends = False
     if open_ends:
-        kw["psi"] = (0, 0, fp.shape[0], fp.shape[0])
+        lo, hi = steps_for(settings)
+        if fp.shape[0] >= 1 + lo * (F - 1):
+            j, total = warp_path(pose_distances(fd, fp) ** 2, lo, hi, settings.hold_penalty ** 2)
+            times = smooth_times(src[j], settings.smoothing)
+            path = np.stack([np.arange(F), j], axis=1)
+            return TimeWarp(np.rint(times).astype(int), times, float(np.sqrt(total / (F * len(columns)))), path,
+                            np.asarray(columns))
+        # a prior shorter than the drawing at its slowest pace: match it whole (with holds)
+        open_ends = False
     if band is not None:
         # dtaidistance's window is in samples of the longer series, around the stretched diagonal
         kw["window"] = int(max(band, 1) * PRIOR_OVERSAMPLING + abs(fp.shape[0] - F))

@@ -1,8 +1,14 @@
 """The orthographic first guess of the artist's view (paper §3.1.3), found automatically.
 
 Beyond the paper: instead of asking the user to turn the prior until it matches the drawing, search
-azimuth × elevation (and a mirrored labelling) for the view whose orthographic projection of the
+azimuth × elevation (and the mirrored prior) for the view whose orthographic projection of the
 time-aligned prior best matches the drawing, scoring each view by its DTW alignment cost.
+
+The mirrored prior is mirrored *geometrically* (:func:`reflect_prior`): the clip reflected across a
+vertical plane, its left and right markers swapped, so that its left arm is still on its left side — the
+same performance done with the other hand. (Swapping the labels alone would put the prior's left arm
+on its right side: a body no one can have, whose depths are wrong.) Its views are in the reflected
+world.
 """
 
 from __future__ import annotations
@@ -15,7 +21,12 @@ from ..core.camera import view_rotation
 from ..core.markers import mirror_name
 from .timewarp import TimeWarp, time_warp
 
-__all__ = ["ViewCandidate", "ViewEstimate", "mirror_permutation", "view_cost", "search_view"]
+__all__ = ["ViewCandidate", "ViewEstimate", "mirror_permutation", "reflect_prior", "REFLECTION", "view_cost",
+           "search_view"]
+
+#: The reflection of a mirrored prior: across the world's vertical plane x = 0 (any vertical plane
+#: gives the same prior up to a turn about +Y and a shift, which the registration and the view find).
+REFLECTION: np.ndarray = np.diag([-1.0, 1.0, 1.0])
 
 #: A runner-up is reported when its cost is within this factor of the best's and it lies at least
 #: :data:`DISTINCT_AZIMUTH` degrees away (or is the other labelling): the front/back ambiguity.
@@ -25,8 +36,8 @@ DISTINCT_AZIMUTH: float = 45.0
 
 @dataclass(frozen=True)
 class ViewCandidate:
-    """A view in the prior's world: azimuth about +Y, elevation (degrees); ``mirrored``: the drawing's
-    left/right labels matched to the prior's right/left."""
+    """A view in the prior's world: azimuth about +Y, elevation (degrees); ``mirrored``: of the prior
+    mirrored geometrically (:func:`reflect_prior`; the azimuth is then in the reflected world)."""
 
     azimuth: float
     elevation: float
@@ -48,10 +59,18 @@ def mirror_permutation(names: tuple[str, ...]) -> np.ndarray:
     return np.array([idx.get(mirror_name(n), i) for i, n in enumerate(names)])
 
 
+def reflect_prior(markers: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+    """The prior mirrored geometrically: x → −x, then every ``l_`` column swapped with its ``r_`` twin.
+
+    markers : (..., M, 3) float, metres, columns named by ``names``. Returns the same shape.
+    """
+    return (np.asarray(markers) * np.diag(REFLECTION))[..., mirror_permutation(names), :]
+
+
 def view_cost(drawn, drawn_fps, prior3d, prior_fps, azimuth, elevation, mirrored, names, band=None) -> tuple[float, TimeWarp]:
-    """DTW cost of the drawing against the prior seen from (azimuth, elevation)."""
+    """DTW cost of the drawing against the prior (mirrored: :func:`reflect_prior`) seen from (azimuth, elevation)."""
     R = view_rotation(azimuth, elevation)
-    p = prior3d[:, mirror_permutation(names)] if mirrored else prior3d
+    p = reflect_prior(prior3d, names) if mirrored else prior3d
     warp = time_warp(drawn, drawn_fps, p @ R[:2].T, prior_fps, band=band)
     return warp.cost, warp
 

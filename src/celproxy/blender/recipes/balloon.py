@@ -8,7 +8,7 @@ DESCRIPTION = "a helium balloon on a cloth string held at the right wrist (the l
 
 #: String length (m), balloon radius (m), how strongly the balloon rises (a fraction of gravity, upwards).
 STRING, BALLOON_R = 0.8, 0.13
-LIFT = 0.6
+LIFT = 1.0  # a party balloon: about as much lift as its own weight (held while walking, it still trails)
 SEGMENTS = 24
 COLOR = (0.85, 0.05, 0.05, 1.0)
 

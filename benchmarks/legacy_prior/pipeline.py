@@ -1,0 +1,393 @@
+"""The chain of steps on arrays: time warp, view, camera (estimated or registered), modified pose.
+
+One function per stage of METHOD.md, each taking arrays and returning a frozen result. The CLI and the
+demo call these; nothing here touches files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+import numpy as np
+
+from celproxy.camera.estimate import CameraEstimate, estimate_camera
+from celproxy.config import (CAMERA_WEIGHTS, DEGENERATE_WARP, POINT_WEIGHTS, REFINE_SPANS, REFINE_STEPS,
+                     REGISTRATION_WEIGHTS, SKELETON_WEIGHTS, CameraWeights, PointWeights, RegistrationWeights,
+                     SkeletonWeights)
+from celproxy.core.camera import Camera, view_rotation
+from celproxy.core.drawing import DrawnSequence
+from celproxy.core.markers import LIMBS, ResolvedProfile, mirror_name
+from celproxy.core.motion import Motion
+from celproxy.core.rotations import rotation_y
+from celproxy.errors import InputError
+from celproxy.prior.descriptor import retarget_upper_body
+from .register import Registration, register_prior
+from .timewarp import TimeWarp, time_warp
+from .view import ViewEstimate, mirror_permutation, search_view
+from celproxy.proxies.model import Proxy
+from celproxy.proxies.points import solve_attachment_points
+from celproxy.proxies.scan import scan_limbs
+from celproxy.proxies.skeleton import (SkeletonResult, bone_lengths, markers_to_motion, pca_subspace, place, sample_motion,
+                               solve_skeleton_markers)
+from celproxy.proxies.volumes import solve_volumes
+
+__all__ = ["PriorAlignment", "common_markers", "sample_prior", "refine_times", "align_prior", "LEVELS",
+           "SolveResult", "solve_proxy", "solve_skeleton"]
+
+
+
+@dataclass(frozen=True, eq=False)
+class PriorAlignment:
+    """The motion prior made to fit the drawing (METHOD.md steps 1–3).
+
+    markers : (M,) the markers used (the drawing's that the prior has), columns of the arrays below.
+    warp : the time warp (``prior_times``: fractional clip frame per drawn frame, refined).
+    view : (azimuth, elevation) degrees in the prior's world; ``view_search`` when it was searched.
+    mirrored : the drawing's left/right matched to the prior's right/left.
+    camera : per-frame camera (estimated, or the one given).
+    camera_estimated : whether the camera was estimated.
+    prior_points : (F, M, 3) metres: the time-aligned prior in the camera's world (registered when the
+        camera was given).
+    modified_pose : (F, M, 2): x^m, the prior's orthographic projection with the upper body turned to
+        the drawing's angles (metres in the image plane of ``view``).
+    reprojection_px : (F, M) px: the prior's reprojection error (NaN where not drawn).
+    """
+
+    markers: tuple[str, ...]
+    warp: TimeWarp
+    view: tuple[float, float]
+    mirrored: bool
+    view_search: ViewEstimate | None
+    camera: Camera
+    camera_estimated: bool
+    prior_points: np.ndarray
+    modified_pose: np.ndarray
+    reprojection_px: np.ndarray
+    registration: Registration | None = None
+    estimate: CameraEstimate | None = None
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def rms_px(self) -> float:
+        return float(np.sqrt(np.nanmean(self.reprojection_px ** 2)))
+
+
+def common_markers(drawing: DrawnSequence, prior_names: tuple[str, ...]) -> tuple[list[int], list[int], tuple[str, ...]]:
+    """Columns of the drawing and of the prior for the markers both have."""
+    names = tuple(m for m in drawing.markers if m in prior_names)
+    return [drawing.markers.index(m) for m in names], [prior_names.index(m) for m in names], names
+
+
+def sample_prior(markers: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Prior markers at fractional clip frames, by linear interpolation. (N, M, 3) → (F, M, 3)."""
+    n = markers.shape[0]
+    t = np.clip(np.asarray(times, float), 0, n - 1)
+    lo = np.floor(t).astype(int)
+    hi = np.minimum(lo + 1, n - 1)
+    w = (t - lo)[:, None, None]
+    return (1 - w) * markers[lo] + w * markers[hi]
+
+
+def refine_times(times: np.ndarray, frame_cost: Callable[[np.ndarray], np.ndarray], n_frames: int,
+                 spans: tuple[float, ...] = REFINE_SPANS) -> np.ndarray:
+    """Sub-frame timing of the prior, jointly with the camera.
+
+    For a few offsets of every drawn frame's clip time, ``frame_cost(times)`` fits the cameras to the
+    prior at those times and returns each frame's reprojection error (F,); each frame keeps the offset
+    with the least error, refined by a parabola through its neighbours. DTW alone leaves the timing
+    coarse (half a clip frame at best) and a camera fitted to a mistimed pose turns to make up for it.
+
+    One pass per span, coarse to fine; ``n_frames`` is the clip's length (times stay inside it).
+    Returns (F,) clip frames, kept monotone.
+    """
+    out = np.asarray(times, float)
+    for span in spans:
+        offs = np.linspace(-span, span, REFINE_STEPS)
+        cand = np.clip(out[:, None] + offs[None, :], 0.0, n_frames - 1.0)  # (F, S)
+        C = np.stack([frame_cost(cand[:, k]) ** 2 for k in range(REFINE_STEPS)], axis=1)
+        best = np.argmin(C, axis=1)
+        new = cand[np.arange(len(out)), best]
+        i = np.flatnonzero((best > 0) & (best < REFINE_STEPS - 1))
+        c0, c1, c2 = C[i, best[i] - 1], C[i, best[i]], C[i, best[i] + 1]
+        den = c0 - 2 * c1 + c2
+        shift = np.where(den > 0, 0.5 * (c0 - c2) / np.where(den > 0, den, 1.0), 0.0)
+        new[i] = np.clip(new[i] + np.clip(shift, -0.5, 0.5) * (offs[1] - offs[0]), 0.0, n_frames - 1.0)
+        out = np.maximum.accumulate(new)
+    return out
+
+
+def _perspective_prior(markers: np.ndarray, camera: Camera, times: np.ndarray) -> np.ndarray:
+    """Every clip frame projected by the camera of the drawn frame nearest it in time. (N, M, 2) px."""
+    N = markers.shape[0]
+    F = times.shape[0]
+    cam = camera.frames(F)
+    order = np.argsort(times, kind="stable")
+    near = order[np.clip(np.searchsorted(times[order], np.arange(N)), 0, F - 1)]
+    return Camera(cam.K[near], cam.R[near], cam.t[near], cam.image_size).project(markers)
+
+
+def align_prior(
+    drawing: DrawnSequence,
+    prior_markers: np.ndarray,
+    prior_names: tuple[str, ...],
+    prior_fps: float,
+    *,
+    prior_root: np.ndarray | None = None,
+    view: tuple[float, float] | None = None,
+    camera: Camera | None = None,
+    focal: float | None = None,
+    band: int | None = None,
+    camera_weights: CameraWeights = CAMERA_WEIGHTS,
+    registration_weights: RegistrationWeights = REGISTRATION_WEIGHTS,
+) -> PriorAlignment:
+    """Fit a motion-capture prior to a drawn sequence.
+
+    Parameters
+    ----------
+    drawing : DrawnSequence
+    prior_markers : (N, Mp, 3) float, metres: the prior clip's canonical markers (its world, Y up)
+    prior_names : (Mp,) their names
+    prior_fps : the clip's frame rate
+    prior_root : (N, 3) float, metres: the clip's root path (for registration; default its pelvis)
+    view : (azimuth, elevation) degrees in the prior's world; None: searched
+    camera : a known camera (then the prior is registered under it instead of estimating a camera)
+    focal : pixels, for camera estimation
+    band : Sakoe-Chiba band of the time warp, drawn frames
+    """
+    dcols, pcols, names = common_markers(drawing, prior_names)
+    notes = []
+    missing = [m for m in drawing.markers if m not in names]
+    if missing:
+        notes.append(f"the prior has no {', '.join(missing)}: left out")
+    if len(names) < 4:
+        raise InputError(f"the drawing and the prior share only {len(names)} markers ({', '.join(names)}); need 4 or more",
+                         field="markers")
+    drawn = drawing.points[:, dcols]
+    prior = prior_markers[:, pcols]
+    F = drawing.n_frames
+    if camera is not None and camera.n_frames not in (1, F):
+        raise InputError(f"the camera has {camera.n_frames} frames; the drawing has {F}", field="camera")
+
+    search = None
+    if view is None:
+        search = search_view(drawn, drawing.fps, prior, prior_fps, names, band=band)
+        view, mirrored = (search.best.azimuth, search.best.elevation), search.best.mirrored
+        warp = search.warp
+    else:
+        mirrored = False
+        warp = time_warp(drawn, drawing.fps, prior @ view_rotation(*view)[:2].T, prior_fps, band=band)
+    if mirrored:
+        prior = prior[:, mirror_permutation(names)]
+        notes.append("mirrored: the drawing's left/right labels match the prior's right/left")
+
+    registration = estimate = None
+    times = warp.prior_times
+    if camera is None:
+        def fit(t, weights=camera_weights):
+            return estimate_camera(drawn, sample_prior(prior, t), drawing.image_size, view, focal=focal, weights=weights)
+
+        # estimate; re-time under the perspective cameras; refine the timing with the camera; estimate again
+        estimate = fit(times)
+        persp = _perspective_prior(prior, estimate.camera, times)
+        if np.isfinite(persp[:, warp.columns]).all():
+            warp = time_warp(drawn, drawing.fps, persp, prior_fps, band=band, columns=warp.columns)
+        else:  # clip frames far from the drawn stretch fall behind the drawn frames' cameras
+            notes.append("re-timing under the estimated cameras skipped: part of the clip projects behind them")
+        per_frame = replace(camera_weights, window=0)
+        times = refine_times(warp.prior_times, lambda t: fit(t, per_frame).per_frame_px, len(prior))
+        estimate = fit(times)
+        cam = estimate.camera
+        points = sample_prior(prior, times)
+    else:
+        cam = camera
+        root = prior[:, names.index("pelvis")] if prior_root is None and "pelvis" in names else prior_root
+        if root is None:
+            root = prior.mean(axis=1)
+        def register(t):
+            return register_prior(drawn, cam, sample_prior(prior, t), root, t, weights=registration_weights)
+
+        def frame_cost(t):
+            # the slide can stand in for a shift in time, so each candidate timing is registered anew
+            return np.nan_to_num(register(t).per_frame_px, nan=1e6)
+
+        times = refine_times(times, frame_cost, len(prior))
+        registration = register(times)
+        points = registration.points
+    err = np.linalg.norm(cam.frames(F).project(points) - drawn, axis=-1)
+    err[np.isnan(drawn[..., 0])] = np.nan
+    R = view_rotation(*view)
+    prior2d = sample_prior(prior, times) @ R[:2].T
+    xm = retarget_upper_body(prior2d, drawn, names, names)
+    final_warp = TimeWarp(np.rint(times).astype(int), times, warp.cost, warp.path, warp.columns)
+    span = (times[-1] - times[0]) / prior_fps
+    drawn_span = (F - 1) / drawing.fps
+    if F > 2 and span < DEGENERATE_WARP * drawn_span:
+        notes.append(f"the time warp matched the {drawn_span:.2f} s drawing to only {span:.2f} s of the prior: "
+                     "the prior's motion may not resemble the drawing's")
+    return PriorAlignment(names, final_warp, (float(view[0]), float(view[1])), mirrored, search, cam,
+                          camera is None, points, xm, err, registration, estimate, tuple(notes))
+
+
+# ------------------------------------------------------------------------------------ the proxies
+
+LEVELS: tuple[str, ...] = ("points", "volumes", "skeleton")
+
+
+@dataclass(frozen=True, eq=False)
+class SolveResult:
+    """proxy : the proxies. alignment : the fitted prior. reprojection_px : (F, M) of the attachment
+    points (NaN where not drawn). warnings : what went wrong on the way (scan failures, ...).
+    skeleton : level 3, when it ran."""
+
+    proxy: Proxy
+    alignment: PriorAlignment
+    reprojection_px: np.ndarray
+    warnings: tuple[str, ...]
+    skeleton: SkeletonResult | None = None
+
+
+def solve_proxy(
+    drawing: DrawnSequence,
+    alignment: PriorAlignment,
+    *,
+    levels: tuple[str, ...] = ("points", "volumes"),
+    point_markers: tuple[str, ...] | None = None,
+    images: list[np.ndarray | None] | None = None,
+    masks: list[np.ndarray | None] | None = None,
+    point_weights: PointWeights = POINT_WEIGHTS,
+    prior_motion: Motion | None = None,
+    prior_profile: ResolvedProfile | None = None,
+    prior_markers: np.ndarray | None = None,
+    pca_sets: list[np.ndarray] = (),
+    skeleton_weights: SkeletonWeights = SKELETON_WEIGHTS,
+) -> SolveResult:
+    """Levels 1 and 2 on a drawing whose prior has been fitted (:func:`align_prior`).
+
+    Parameters
+    ----------
+    drawing : DrawnSequence
+    alignment : PriorAlignment
+    levels : of ``"points"``, ``"volumes"``, ``"skeleton"``
+    prior_motion, prior_profile : the prior clip (at its own rate) and its rig's marker profile, for
+        level 3; pca_sets : extra clips' markers (N_k, M, 3) in ``alignment.markers`` columns
+    point_markers : the markers whose attachment points are reported (default: all)
+    images, masks : per frame, the drawing (H, W[, 3]) and its figure mask, as arrays, or None —
+        for the limb-width scan of level 2
+    """
+    unknown = [lv for lv in levels if lv not in LEVELS]
+    if unknown:
+        raise InputError(f"unknown level(s) {', '.join(unknown)}; expected points, volumes or skeleton", field="levels")
+    if "skeleton" in levels and (prior_motion is None or prior_profile is None or prior_markers is None):
+        raise ValueError("level 3 needs prior_motion, prior_profile and prior_markers")
+    names = alignment.markers
+    if point_markers is not None:
+        absent = [m for m in point_markers if m not in names]
+        if absent:
+            raise InputError(f"--points names markers the drawing and prior do not share: {', '.join(absent)}",
+                             field="points")
+    F = drawing.n_frames
+    dcols = [drawing.markers.index(m) for m in names]
+    drawn = drawing.points[:, dcols]
+    warnings: list[str] = list(alignment.notes)
+    cam = alignment.camera.frames(F)
+    ap = solve_attachment_points(drawn, cam, alignment.prior_points, point_weights)
+    err = np.linalg.norm(cam.project(ap.points) - drawn, axis=-1)
+    err[np.isnan(drawn[..., 0])] = np.nan
+    filled_counts = ap.filled.sum(axis=0)
+    for m, n in zip(names, filled_counts):
+        if n:
+            warnings.append(f"{m}: not drawn in {n} frame(s); filled from the prior and smoothness")
+    volumes, spheres = (), ()
+    if "volumes" in levels:
+        quads = _limb_quads(drawing, names, images, masks, warnings)
+        volumes, spheres = solve_volumes(ap.points, names, cam, quads)
+        for v in volumes:
+            if all(s == "default" for s in v.source):
+                r1, r2 = (round(float(r), 3) for r in v.radius[0])
+                warnings.append(f"{v.name}: no quadrilateral in any frame; default radii ({r1}, {r2}) m")
+    skeleton = None
+    if "skeleton" in levels:
+        skeleton = solve_skeleton(alignment, prior_motion, prior_profile, prior_markers, drawing.fps, pca_sets,
+                                  skeleton_weights)
+        if skeleton.subspace.note:
+            warnings.append(skeleton.subspace.note)
+    points = ap.points.copy()
+    if point_markers is not None:
+        keep = np.isin(np.array(names), np.array(point_markers))
+        points[:, ~keep] = np.nan
+    proxy = Proxy(names, drawing.fps, drawing.image_size, cam, points, ap.filled, alignment.warp.prior_frames,
+                  volumes, spheres)
+    return SolveResult(proxy, alignment, err, tuple(warnings), skeleton)
+
+
+def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profile: ResolvedProfile,
+                   prior_markers: np.ndarray, fps: float, pca_sets=(),
+                   weights: SkeletonWeights = SKELETON_WEIGHTS) -> SkeletonResult:
+    """Level 3 (paper §3.4.3): the closed-form markers in the PCA subspace, then joint angles.
+
+    prior_markers : (N, M, 3) the prior clip's markers in ``alignment.markers`` columns (unmirrored).
+    fps : the drawing's frame rate (the skeleton's).
+    pca_sets : more clips' markers, same columns, for the activity-specific subspace.
+    """
+    names = alignment.markers
+    if "pelvis" not in names:
+        raise InputError("level 3 needs the pelvis marker in the drawing", field="markers")
+    perm = mirror_permutation(names) if alignment.mirrored else np.arange(len(names))
+    prior = prior_markers[:, perm]
+    times = alignment.warp.prior_times
+    X_prior = sample_prior(prior, times)
+    lengths = bone_lengths(prior, names)
+    sub = pca_subspace([prior] + [s[:, perm] for s in pca_sets], names.index("pelvis"), weights.pca_dims)
+    solved = solve_skeleton_markers(alignment.modified_pose, X_prior, alignment.view, names, lengths, sub, weights)
+    joint_names = tuple(mirror_name(m) for m in names) if alignment.mirrored else names
+    base = sample_motion(prior_motion, times, fps)
+    motion = markers_to_motion(base, prior_profile, joint_names, solved)
+    if alignment.registration is not None:
+        reg = alignment.registration
+        offsets = reg.frame_offsets(times)
+        motion = place(motion, reg.yaw, reg.centre, offsets, reg.scale)
+        R = rotation_y(np.radians(reg.yaw))
+        solved = reg.scale * (solved - reg.centre) @ R.T + reg.centre + offsets[:, None]
+    fk = motion.markers(ResolvedProfile(prior_profile.profile, joint_names,
+                                        tuple(prior_profile.joint_of(m) for m in joint_names)))
+    return SkeletonResult(motion, fk, solved, sub)
+
+
+def _limb_quads(drawing, names, images, masks, warnings) -> dict[str, tuple[np.ndarray, list[str]]]:
+    """Per limb: (F, 4, 2) quadrilaterals from the drawing's boxes, else from the image scan."""
+    F = drawing.n_frames
+    out: dict[str, tuple[np.ndarray, list[str]]] = {}
+    for limb in LIMBS:
+        if limb.start in names and limb.end in names:
+            out[limb.name] = (np.full((F, 4, 2), np.nan), ["default"] * F)
+    for limb, arr in drawing.boxes.items():
+        if limb in out:
+            ok = ~np.isnan(arr).any(axis=(1, 2))
+            out[limb][0][ok] = arr[ok]
+            for i in np.flatnonzero(ok):
+                out[limb][1][i] = "box"
+    have_images = images is not None and any(im is not None for im in images)
+    if not have_images:
+        if not drawing.boxes:
+            warnings.append("no images and no limb boxes: collision volumes use default radii")
+        return out
+    failures: dict[str, tuple[list[int], str]] = {}  # limb -> (frames, last reason)
+    for i in range(F):
+        if images[i] is None:
+            continue
+        pts = {m: tuple(drawing.points[i, drawing.markers.index(m)]) for m in names
+               if not np.isnan(drawing.points[i, drawing.markers.index(m), 0])}
+        for res in scan_limbs(images[i], pts, mask=None if masks is None else masks[i]):
+            if res.limb not in out or out[res.limb][1][i] == "box":
+                continue
+            if res.quad is not None:
+                out[res.limb][0][i] = res.quad
+                out[res.limb][1][i] = "scan"
+            else:
+                frames, _ = failures.get(res.limb, ([], ""))
+                reason = (res.warning or "no edge found").removeprefix(f"{res.limb}: ")
+                failures[res.limb] = (frames + [i], reason)
+    for limb, (frames, reason) in failures.items():
+        warnings.append(f"{limb}: limb-width scan failed in {len(frames)} frame(s) ({reason})")
+    return out

@@ -1,0 +1,166 @@
+"""Time-aligning the motion prior to the drawing by dynamic time warping (paper §3.1.2; METHOD.md step 1).
+
+The feature both sides share is the 2D pose, normalised: per frame, the markers minus their centroid,
+divided by their RMS radius (translation- and scale-free, so a drawing's pixels compare with a
+projected prior's metres). The prior is resampled to twice the drawing's rate before warping, so clips
+at 30–120 fps and drawings at 12 or 24 fps (on ones or twos) meet on one time base.
+
+Missing markers: a marker drawn in fewer than :data:`FEATURE_MIN_VISIBLE` of the frames is left out of
+the feature (on both sides); one drawn in most frames has its gaps bridged by linear interpolation
+over time. (dtaidistance, the C-backed DTW used here, takes whole feature vectors, not a masked cost.)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from dtaidistance import dtw, dtw_ndim
+
+from celproxy.errors import EstimationError
+
+__all__ = ["TimeWarp", "FEATURE_MIN_VISIBLE", "PRIOR_OVERSAMPLING", "feature_columns", "normalised_pose",
+           "fill_gaps", "resample", "time_warp"]
+
+#: A marker enters the DTW feature when it is drawn in at least this fraction of the frames.
+FEATURE_MIN_VISIBLE: float = 0.5
+#: The prior is resampled to this many samples per drawn frame before warping.
+PRIOR_OVERSAMPLING: int = 2
+
+
+@dataclass(frozen=True, eq=False)
+class TimeWarp:
+    """One prior frame per drawn frame.
+
+    prior_frames : (F,) int — frame of the prior clip shown by each drawn frame (monotone).
+    prior_times : (F,) float — the same as fractional clip frames (before rounding).
+    cost : float — RMS distance between matched normalised poses (0 = identical; ~0.1 is close).
+    path : (P, 2) int — the DTW path (drawn frame, resampled prior sample).
+    columns : (K,) int — the marker columns that made the feature.
+    """
+
+    prior_frames: np.ndarray
+    prior_times: np.ndarray
+    cost: float
+    path: np.ndarray
+    columns: np.ndarray
+
+
+def feature_columns(visible: np.ndarray, min_fraction: float = FEATURE_MIN_VISIBLE) -> np.ndarray:
+    """Columns of markers drawn in at least ``min_fraction`` of the frames. ``visible``: (F, M) bool."""
+    return np.flatnonzero(visible.mean(axis=0) >= min_fraction)
+
+
+def fill_gaps(points: np.ndarray) -> np.ndarray:
+    """Bridge NaN gaps of each marker by linear interpolation over frames (held at the ends).
+
+    points : (F, M, D) float (2D markers, 3D points) → the same shape. A marker missing in every frame
+    stays NaN.
+    """
+    out = np.array(points, dtype=float)
+    F = out.shape[0]
+    t = np.arange(F)
+    for m in range(out.shape[1]):
+        ok = ~np.isnan(out[:, m]).any(axis=-1)
+        if ok.all() or not ok.any():
+            continue
+        for c in range(out.shape[2]):
+            out[:, m, c] = np.interp(t, t[ok], out[ok, m, c])
+    return out
+
+
+def normalised_pose(points: np.ndarray) -> np.ndarray:
+    """Per frame: markers minus their centroid, over their RMS radius.
+
+    points : (..., K, 2) float, no NaN → (..., K, 2) float, dimensionless.
+    """
+    c = points - points.mean(axis=-2, keepdims=True)
+    r = np.sqrt((c ** 2).sum(axis=-1).mean(axis=-1))[..., None, None]
+    return c / np.maximum(r, 1e-12)
+
+
+def resample(points: np.ndarray, fps: float, rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """Linear resampling of (N, ...) frames at ``fps`` to ``rate`` samples per second.
+
+    Returns the samples and their fractional source frames.
+    """
+    N = points.shape[0]
+    n = max(int(np.floor((N - 1) / fps * rate)) + 1, 1)
+    s = np.minimum(np.arange(n) * fps / rate, N - 1)
+    lo = np.floor(s).astype(int)
+    hi = np.minimum(lo + 1, N - 1)
+    w = (s - lo).reshape((-1,) + (1,) * (points.ndim - 1))
+    return (1 - w) * points[lo] + w * points[hi], s
+
+
+def time_warp(
+    drawn: np.ndarray,
+    drawn_fps: float,
+    prior2d: np.ndarray,
+    prior_fps: float,
+    *,
+    band: int | None = None,
+    columns: np.ndarray | None = None,
+    open_ends: bool = True,
+) -> TimeWarp:
+    """Align a projected prior to the drawing.
+
+    Parameters
+    ----------
+    drawn : (F, M, 2) float
+        The drawing's markers (pixels), NaN where missing.
+    drawn_fps : float
+    prior2d : (N, M, 2) float
+        The prior's markers in the same columns, projected to the image plane (any unit), at its own rate.
+    prior_fps : float
+    band : int, optional
+        Sakoe-Chiba band: the warp may stray at most this many drawn frames from the diagonal
+        (beyond the lengths' difference). A band ties the prior's first and last frames to the
+        drawing's (the diagonal needs both ends), so it turns ``open_ends`` off: restrict the prior
+        to the drawing's stretch of motion first. None: unconstrained.
+    columns : (K,) int, optional
+        Marker columns for the feature; default :func:`feature_columns` of the drawing.
+    open_ends : bool
+        The drawing may match any stretch of the prior (its start and end are free: subsequence
+        DTW by psi-relaxation). False: the whole prior is matched to the whole drawing.
+
+    Returns
+    -------
+    TimeWarp
+    """
+    F, M = drawn.shape[:2]
+    if prior2d.shape[1:] != (M, 2):
+        raise ValueError(f"prior2d must be (N, {M}, 2) like the drawing's columns; got {prior2d.shape}")
+    if columns is None:
+        columns = feature_columns(~np.isnan(drawn[..., 0]))
+    if len(columns) < 3:
+        raise EstimationError(
+            f"time warp: only {len(columns)} marker(s) are drawn in at least {FEATURE_MIN_VISIBLE:.0%} of "
+            "the frames; need 3 or more to compare poses"
+        )
+    d = fill_gaps(drawn[:, columns])
+    rate = drawn_fps * PRIOR_OVERSAMPLING
+    p, src = resample(prior2d[:, columns], prior_fps, rate)
+    fd = normalised_pose(d).reshape(F, -1)
+    fp = normalised_pose(p).reshape(p.shape[0], -1)
+    kw = {}
+    if band is not None:
+        open_ends = False
+    if open_ends:
+        kw["psi"] = (0, 0, fp.shape[0], fp.shape[0])
+    if band is not None:
+        # dtaidistance's window is in samples of the longer series, around the stretched diagonal
+        kw["window"] = int(max(band, 1) * PRIOR_OVERSAMPLING + abs(fp.shape[0] - F))
+    dist, paths = dtw_ndim.warping_paths_fast(np.ascontiguousarray(fd, dtype=np.double),
+                                              np.ascontiguousarray(fp, dtype=np.double), **kw)
+    if not np.isfinite(dist):
+        raise EstimationError("time warp: no warping path fits in the band; widen --band")
+    # with a relaxed end, dtaidistance marks the last row past the best end with -1; best_path skips it
+    path = np.array(dtw.best_path(paths), dtype=int)
+    # one prior time per drawn frame: the mean of the samples it is matched with (monotone)
+    sums = np.bincount(path[:, 0], weights=src[path[:, 1]], minlength=F)
+    counts = np.bincount(path[:, 0], minlength=F)
+    times = sums / np.maximum(counts, 1)
+    times = np.maximum.accumulate(times)
+    cost = float(dist / np.sqrt(len(path) * len(columns)))
+    return TimeWarp(np.rint(times).astype(int), times, cost, path, np.asarray(columns))

@@ -1,0 +1,119 @@
+"""The orthographic first guess of the artist's view (paper §3.1.3), found automatically.
+
+Beyond the paper: instead of asking the user to turn the prior until it matches the drawing, search
+azimuth × elevation (and a mirrored labelling) for the view whose orthographic projection of the
+time-aligned prior best matches the drawing, scoring each view by its DTW alignment cost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from celproxy.core.camera import view_rotation
+from celproxy.core.markers import mirror_name
+from .timewarp import TimeWarp, time_warp
+
+__all__ = ["ViewCandidate", "ViewEstimate", "mirror_permutation", "view_cost", "search_view"]
+
+#: A runner-up is reported when its cost is within this factor of the best's and it lies at least
+#: :data:`DISTINCT_AZIMUTH` degrees away (or is the other labelling): the front/back ambiguity.
+CLOSE_FACTOR: float = 1.25
+DISTINCT_AZIMUTH: float = 45.0
+
+
+@dataclass(frozen=True)
+class ViewCandidate:
+    """A view in the prior's world: azimuth about +Y, elevation (degrees); ``mirrored``: the drawing's
+    left/right labels matched to the prior's right/left."""
+
+    azimuth: float
+    elevation: float
+    mirrored: bool
+    cost: float
+
+
+@dataclass(frozen=True, eq=False)
+class ViewEstimate:
+    best: ViewCandidate
+    runner_up: ViewCandidate | None
+    warp: TimeWarp
+    evaluated: int
+
+
+def mirror_permutation(names: tuple[str, ...]) -> np.ndarray:
+    """Column permutation that swaps every ``l_`` marker with its ``r_`` twin (when both are present)."""
+    idx = {n: i for i, n in enumerate(names)}
+    return np.array([idx.get(mirror_name(n), i) for i, n in enumerate(names)])
+
+
+def view_cost(drawn, drawn_fps, prior3d, prior_fps, azimuth, elevation, mirrored, names, band=None) -> tuple[float, TimeWarp]:
+    """DTW cost of the drawing against the prior seen from (azimuth, elevation)."""
+    R = view_rotation(azimuth, elevation)
+    p = prior3d[:, mirror_permutation(names)] if mirrored else prior3d
+    warp = time_warp(drawn, drawn_fps, p @ R[:2].T, prior_fps, band=band)
+    return warp.cost, warp
+
+
+def _azimuth_gap(a: float, b: float) -> float:
+    return abs((a - b + 180.0) % 360.0 - 180.0)
+
+
+def search_view(
+    drawn: np.ndarray,
+    drawn_fps: float,
+    prior3d: np.ndarray,
+    prior_fps: float,
+    names: tuple[str, ...],
+    *,
+    azimuth_step: float = 15.0,
+    elevations: tuple[float, ...] = (-10.0, 0.0, 10.0, 20.0, 35.0),
+    mirror: bool = True,
+    band: int | None = None,
+) -> ViewEstimate:
+    """Find the orthographic view of the prior that best matches the drawing.
+
+    Parameters
+    ----------
+    drawn : (F, M, 2) float, pixels, NaN where missing
+    prior3d : (N, M, 3) float, metres: the prior's markers in the same columns (its own world)
+    names : (M,) marker names of the columns
+    azimuth_step : coarse azimuth grid step, degrees; the best cell is then refined to a third of it.
+
+    Returns
+    -------
+    ViewEstimate: the best view, a close runner-up if any, and the time warp under the best view.
+    """
+    cands: list[ViewCandidate] = []
+    warps: dict[tuple, TimeWarp] = {}
+
+    def evaluate(az, el, mir):
+        az = (az + 180.0) % 360.0 - 180.0
+        cost, warp = view_cost(drawn, drawn_fps, prior3d, prior_fps, az, el, mir, names, band)
+        c = ViewCandidate(float(az), float(el), mir, float(cost))
+        cands.append(c)
+        warps[(c.azimuth, c.elevation, mir)] = warp
+        return c
+
+    mirrors = (False, True) if mirror else (False,)
+    for az in np.arange(-180.0, 180.0, azimuth_step):
+        for el in elevations:
+            for mir in mirrors:
+                evaluate(az, el, mir)
+    # refine around the best coarse cell, and around the best of the other labelling
+    els = sorted(elevations)
+    el_step = min(np.diff(els)) if len(els) > 1 else 10.0
+    for mir in mirrors:
+        seed = min((c for c in cands if c.mirrored == mir), key=lambda c: c.cost)
+        for daz in np.arange(-azimuth_step, azimuth_step + 1e-9, azimuth_step / 3):
+            for del_ in (-el_step / 2, 0.0, el_step / 2):
+                if daz == 0 and del_ == 0:
+                    continue
+                evaluate(seed.azimuth + daz, float(np.clip(seed.elevation + del_, -60, 80)), mir)
+    best = min(cands, key=lambda c: c.cost)
+    rivals = [c for c in cands if c.mirrored != best.mirrored or _azimuth_gap(c.azimuth, best.azimuth) >= DISTINCT_AZIMUTH]
+    runner = min(rivals, key=lambda c: c.cost) if rivals else None
+    if runner is not None and runner.cost > CLOSE_FACTOR * best.cost:
+        runner = None
+    return ViewEstimate(best, runner, warps[(best.azimuth, best.elevation, best.mirrored)], len(cands))
