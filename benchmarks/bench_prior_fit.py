@@ -81,7 +81,8 @@ def speed(repeats: int = 3) -> None:
             for _ in range(repeats):
                 with threadpool_limits(1):
                     t0 = time.perf_counter()
-                    al = fn(d, p.markers(), p.profile.markers, p.motion.fps, prior_root=p.motion.root_translation, **kw)
+                    extra = {"prior_root": p.motion.root_translation} if fn is legacy_align else {}
+                    al = fn(d, p.markers(), p.profile.markers, p.motion.fps, **kw, **extra)
                     solve_proxy(d, al, levels=("points",))
                     times.append(time.perf_counter() - t0)
                 depth = depth_of(al.prior_points, al.camera, al.markers)

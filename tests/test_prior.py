@@ -77,8 +77,7 @@ def test_view_search_finds_the_true_view(truth_clip, other_walk):
 def test_known_camera_registration(scene, truth_clip, other_walk):
     d = scene.drawing
     for clip, bound in ((truth_clip, 0.02), (other_walk, 0.15)):
-        al = align_prior(d, clip.markers(), clip.profile.markers, clip.motion.fps, camera=scene.camera,
-                         prior_root=clip.motion.root_translation)
+        al = align_prior(d, clip.markers(), clip.profile.markers, clip.motion.fps, camera=scene.camera)
         depth_err = np.abs(scene.camera.frames(d.n_frames).depth(al.prior_points) - scene.depth).mean()
         print(f"{clip.name}: mean depth error {depth_err:.3f} m, reprojection {al.rms_px:.2f} px")
         assert not al.camera_estimated and depth_err < bound

@@ -5,6 +5,7 @@ decided by the fit and done geometrically (the skeleton's left arm is the drawin
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ from celproxy.io.mocap import read_clip
 from celproxy.pipeline import align_prior, solve_proxy
 from celproxy.prior import register as reg_mod
 from celproxy.prior.register import floor_shift, register_prior
-from celproxy.prior.timewarp import time_warp, warp_path
+from celproxy.prior.timewarp import sample_prior, time_warp, warp_path
 from celproxy.prior.view import reflect_prior
 from celproxy.synth import SynthOptions, make_scene
 
@@ -79,7 +80,7 @@ def test_the_registration_jacobian_is_exact(sample_clips):
     drawn = d.points[:, [d.markers.index(m) for m in names]].copy()
     drawn[2, 3] = np.nan
     F = d.n_frames
-    P = reg_mod._at(prior.markers()[:, [prior.profile.markers.index(m) for m in names]], np.linspace(40, 70, F))
+    P = sample_prior(prior.markers()[:, [prior.profile.markers.index(m) for m in names]], np.linspace(40, 70, F))
     vis = ~np.isnan(drawn[..., 0])
     model = reg_mod._Model(vis, np.where(vis[..., None], drawn, 0.0), scene.camera.frames(F), P,
                            P.reshape(-1, 3).mean(0) * [1, 0, 1], REGISTRATION_WEIGHTS, True)
@@ -205,3 +206,34 @@ def test_joint_names_swap_sides():
     for a, b in pairs.items():
         assert _swap_side(a) == b and _swap_side(b) == a, a
     assert mirror_name("l_wrist") == "r_wrist" and ResolvedProfile  # the marker twin, for reference
+
+
+def test_a_drawing_without_pelvis_and_neck_gets_them_derived_and_a_skeleton(sample_dir, tmp_path):
+    """A CharacterGAN-like drawing (no pelvis, no neck): the pelvis is derived between the hips, the neck
+    between the shoulders, and level 3 and the report work."""
+    import json
+
+    from celproxy.core.drawing import with_derived_markers
+    from celproxy.io.drawing_json import read_drawing, write_drawing
+    from celproxy.tasks import run_solve
+
+    full = read_drawing(sample_dir / "drawing.json")
+    keep = [m for m in full.markers if m not in ("pelvis", "neck", "spine", "chest")]
+    from celproxy.core.drawing import DrawnSequence
+
+    images = tuple(str(tmp_path / "frames" / Path(p).name) for p in full.images)
+    seq = DrawnSequence(tuple(keep), full.points[:, [full.column(m) for m in keep]], full.image_size, full.fps,
+                        images)
+    derived, how = with_derived_markers(seq)
+    assert how == {"pelvis": ("l_hip", "r_hip"), "neck": ("l_shoulder", "r_shoulder")}
+    np.testing.assert_allclose(derived.points[:, derived.column("pelvis")],
+                               (seq.points[:, seq.column("l_hip")] + seq.points[:, seq.column("r_hip")]) / 2)
+    d = tmp_path / "frames"
+    d.symlink_to(sample_dir / "frames")
+    write_drawing(seq, tmp_path / "d.json")
+    res, _, lines = run_solve(tmp_path / "d.json", sample_dir / "prior_walk_06_01.bvh", tmp_path / "out",
+                              levels=("points", "volumes", "skeleton"))
+    assert res.skeleton is not None and {"pelvis", "neck"} <= set(res.proxy.markers)
+    assert any("pelvis between l_hip and r_hip" in ln for ln in lines)
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["derived_markers"]["neck"] == ["l_shoulder", "r_shoulder"]

@@ -28,8 +28,7 @@ def scene(request, truth_clip):
 
 def aligned(scene, clip):
     d = scene.drawing
-    return align_prior(d, clip.markers(), clip.profile.markers, clip.motion.fps, camera=scene.camera,
-                       prior_root=clip.motion.root_translation)
+    return align_prior(d, clip.markers(), clip.profile.markers, clip.motion.fps, camera=scene.camera)
 
 
 def test_truth_as_prior_recovers_points(scene, truth_clip):
@@ -62,8 +61,7 @@ def test_missing_markers_give_full_smooth_trajectories(scene, truth_clip):
     drop = rng.random(pts.shape[:2]) < 0.2
     pts[drop] = np.nan
     d = replace(sc.drawing, points=pts)
-    al = align_prior(d, truth_clip.markers(), truth_clip.profile.markers, truth_clip.motion.fps, camera=sc.camera,
-                     prior_root=truth_clip.motion.root_translation)
+    al = align_prior(d, truth_clip.markers(), truth_clip.profile.markers, truth_clip.motion.fps, camera=sc.camera)
     res = solve_proxy(d, al, levels=("points",))
     P = res.proxy.points
     assert np.isfinite(P).all()

@@ -28,8 +28,7 @@ def scene(truth_clip):
 
 def level3(scene, clip, **kw):
     d = scene.drawing
-    al = align_prior(d, clip.markers(), clip.profile.markers, clip.motion.fps, camera=scene.camera,
-                     prior_root=clip.motion.root_translation)
+    al = align_prior(d, clip.markers(), clip.profile.markers, clip.motion.fps, camera=scene.camera)
     cols = [clip.profile.markers.index(m) for m in al.markers]
     res = solve_proxy(d, al, levels=("points", "skeleton"), prior_motion=clip.motion, prior_profile=clip.profile,
                       prior_markers=clip.markers()[:, cols], **kw)

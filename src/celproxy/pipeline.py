@@ -23,7 +23,7 @@ from .core.rotations import rotation_y
 from .errors import InputError
 from .prior.descriptor import retarget_upper_body
 from .prior.register import Registration, fit_under_camera, register_prior
-from .prior.timewarp import TimeWarp, time_warp
+from .prior.timewarp import TimeWarp, sample_prior, time_warp
 from .prior.view import ViewEstimate, mirror_permutation, reflect_prior, search_view
 from .proxies.model import Proxy
 from .proxies.points import solve_attachment_points
@@ -79,16 +79,6 @@ def common_markers(drawing: DrawnSequence, prior_names: tuple[str, ...]) -> tupl
     return [drawing.markers.index(m) for m in names], [prior_names.index(m) for m in names], names
 
 
-def sample_prior(markers: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Prior markers at fractional clip frames, by linear interpolation. (N, M, 3) → (F, M, 3)."""
-    n = markers.shape[0]
-    t = np.clip(np.asarray(times, float), 0, n - 1)
-    lo = np.floor(t).astype(int)
-    hi = np.minimum(lo + 1, n - 1)
-    w = (t - lo)[:, None, None]
-    return (1 - w) * markers[lo] + w * markers[hi]
-
-
 def refine_times(times: np.ndarray, frame_cost: Callable[[np.ndarray], np.ndarray], n_frames: int,
                  spans: tuple[float, ...] = REFINE_SPANS) -> np.ndarray:
     """Sub-frame timing of the prior, jointly with the camera.
@@ -133,7 +123,6 @@ def align_prior(
     prior_names: tuple[str, ...],
     prior_fps: float,
     *,
-    prior_root: np.ndarray | None = None,
     view: tuple[float, float] | None = None,
     camera: Camera | None = None,
     focal: float | None = None,
@@ -149,7 +138,6 @@ def align_prior(
     prior_markers : (N, Mp, 3) float, metres: the prior clip's canonical markers (its world, Y up)
     prior_names : (Mp,) their names
     prior_fps : the clip's frame rate
-    prior_root : (N, 3) float, metres: the clip's root path (for registration; default its pelvis)
     view : (azimuth, elevation) degrees in the prior's world; None: searched
     camera : a known camera (then the prior is registered under it instead of estimating a camera)
     focal : pixels, for camera estimation

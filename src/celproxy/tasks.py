@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 from .config import CAMERA_WEIGHTS, REGISTRATION_WEIGHTS, SKELETON_WEIGHTS, CameraWeights, RegistrationWeights
@@ -64,9 +64,12 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
     """
     from .io.outdir import check_output_folder
 
+    from .core.drawing import with_derived_markers
+
     cam_w, reg_w = parse_weights(weights)
     drawing = read_drawing(drawing_path)
     inputs = [*drawing_files(drawing_path, drawing), prior_path, camera_path, markers_map, *extra_inputs]
+    drawing, derived = with_derived_markers(drawing)
     if output is not None:
         check_output_folder(output, inputs=inputs, force=force)
     clip = read_clip(prior_path, markers_map=markers_map)
@@ -87,13 +90,13 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
                          field="image_size")
     yaw = facing_yaw(markers[0], clip.profile.markers)
     world_view = None if view is None else ((view[0] + yaw + 180.0) % 360.0 - 180.0, view[1])
-    al = align_prior(drawing, markers, clip.profile.markers, motion.fps, prior_root=motion.root_translation,
+    al = align_prior(drawing, markers, clip.profile.markers, motion.fps,
                      view=world_view, camera=camera, focal=focal, band=band,
                      camera_weights=cam_w, registration_weights=reg_w)
     # a mirrored prior's view is in the reflected world, where the character faces −yaw
     facing = -yaw if al.mirrored else yaw
     rel = ((al.view[0] - facing + 180.0) % 360.0 - 180.0, al.view[1])
-    return AlignRun(al, clip, motion, markers, rel, clip.first_frame + start_in_clip, tuple(inputs))
+    return AlignRun(al, clip, motion, markers, rel, clip.first_frame + start_in_clip, tuple(inputs), drawing, derived)
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,6 +113,10 @@ class AlignRun:
     first_frame: int
     #: Every file and folder the run read (the drawing, its images, the prior, the camera, the map).
     inputs: tuple = ()
+    #: The drawing as fitted: the file's, with the markers it lacks derived where its others define them.
+    drawing: object = None
+    #: {derived marker: the two drawn markers it is the midpoint of} (core.drawing.DERIVED_MARKERS).
+    derived: dict = field(default_factory=dict)
 
 
 
@@ -203,12 +210,17 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
         skel_kw = dict(prior_motion=run.motion, prior_profile=clip.profile, prior_markers=run.markers[:, cols],
                        pca_sets=sets, skeleton_weights=replace(SKELETON_WEIGHTS, pca_dims=parse_pca_dims(pca_dims)))
     say(f"solving the levels {', '.join(levels)}")
-    result = solve_proxy(drawing, al, levels=tuple(levels), point_markers=points, images=images, masks=masks, **skel_kw)
+    result = solve_proxy(run.drawing, al, levels=tuple(levels), point_markers=points, images=images, masks=masks,
+                         **skel_kw)
     if result.skeleton is not None:
         result = replace(result, proxy=replace(result.proxy, skeleton="skeleton.bvh"))
     view_d = view_to_dict(al, rel)
     report = report_to_dict(result, view=view_d)
     lines = summary_lines(result, rel)
+    if run.derived:
+        report["derived_markers"] = {m: list(pair) for m, pair in run.derived.items()}
+        lines.insert(1, "derived markers (not in the drawing): " + ", ".join(
+            f"{m} between {a} and {b}" for m, (a, b) in run.derived.items()))
     if chosen is not None:
         report["prior_search"] = chosen
         lines.insert(0, f"prior chosen from {chosen['library']}: {chosen['clip']} frames {prior_range} "

@@ -8,7 +8,7 @@ import numpy as np
 
 from .markers import LIMBS, check_marker_names
 
-__all__ = ["DrawnSequence", "LIMB_NAMES"]
+__all__ = ["DrawnSequence", "LIMB_NAMES", "DERIVED_MARKERS", "with_derived_markers"]
 
 LIMB_NAMES: tuple[str, ...] = tuple(l.name for l in LIMBS)
 
@@ -99,3 +99,26 @@ class DrawnSequence:
         """Number of frames each marker is visible in."""
         vis = self.visible.sum(axis=0)
         return {m: int(v) for m, v in zip(self.markers, vis)}
+
+
+#: Markers a drawing may lack that its others define (the canonical definition, METHOD.md §2): the
+#: pelvis between the hips, the neck between the shoulders. Everything else a proxy needs and the drawing
+#: lacks comes from the registered prior in 3D, as level 1 does for gaps.
+DERIVED_MARKERS: dict[str, tuple[str, str]] = {"pelvis": ("l_hip", "r_hip"), "neck": ("l_shoulder", "r_shoulder")}
+
+
+def with_derived_markers(seq: DrawnSequence) -> tuple[DrawnSequence, dict[str, tuple[str, str]]]:
+    """The drawing with the markers of :data:`DERIVED_MARKERS` it lacks added, where both of their markers
+    are drawn (the midpoint, per frame; NaN where either is missing).
+
+    Returns (the drawing, {derived marker: the two markers it was made from}); the drawing itself when
+    nothing could be derived.
+    """
+    extra = {m: pair for m, pair in DERIVED_MARKERS.items()
+             if m not in seq.markers and all(p in seq.markers for p in pair)}
+    if not extra:
+        return seq, {}
+    cols = [np.mean([seq.points[:, seq.column(p)] for p in pair], axis=0) for pair in extra.values()]
+    points = np.concatenate([seq.points, np.stack(cols, axis=1)], axis=1)
+    return DrawnSequence(seq.markers + tuple(extra), points, seq.image_size, seq.fps, seq.images, seq.boxes,
+                         seq.segmentations), extra

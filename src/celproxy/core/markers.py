@@ -37,7 +37,7 @@ __all__ = [
     "marker_index",
     "check_marker_names",
     "subset_parents",
-    "mirror_name",
+    "mirror_name", "resolve_override",
     "detect_profile",
     "best_profile",
     "profile_from_mapping",
@@ -352,6 +352,17 @@ def best_profile(joint_names: Sequence[str]) -> tuple[MarkerProfile, dict[str, i
     return prof, mapped, key[2]
 
 
+def resolve_override(override: Mapping[str, str], joint_names: Sequence[str], source: str | None = None) -> dict[str, int]:
+    """``--markers-map`` entries ``{marker: joint name}`` as ``{marker: joint index}``; a joint the rig does
+    not have is an :class:`InputError` naming every such entry."""
+    extra, _ = profile_from_mapping(override).resolve(joint_names)
+    unknown = [m for m in override if m not in extra]
+    if unknown:
+        raise InputError("markers-map names joints the rig does not have: "
+                         + ", ".join(f"{m} -> {override[m]!r}" for m in unknown), source=source, field="markers-map")
+    return extra
+
+
 def detect_profile(
     joint_names: Sequence[str],
     *,
@@ -380,16 +391,7 @@ def detect_profile(
     prof, mapped, _ = best_profile(joint_names)
     name = prof.name
     if override:
-        user = profile_from_mapping(override)
-        extra, _ = user.resolve(joint_names)
-        unknown = [m for m in override if m not in extra]
-        if unknown:
-            raise InputError(
-                "markers-map names joints the rig does not have: "
-                + ", ".join(f"{m} -> {override[m]!r}" for m in unknown),
-                source=source, field="markers-map",
-            )
-        mapped = {**mapped, **extra}
+        mapped = {**mapped, **resolve_override(override, joint_names, source)}
         name = f"{prof.name}+map"
     req_missing = [m for m in REQUIRED_MARKERS if m not in mapped]
     if req_missing:

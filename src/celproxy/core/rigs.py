@@ -79,7 +79,7 @@ import numpy as np
 
 from ..config import RIG_MATCHING, RigMatching
 from ..errors import InputError
-from .markers import MARKERS, REQUIRED_MARKERS, ResolvedProfile, best_profile, profile_from_mapping
+from .markers import MARKERS, REQUIRED_MARKERS, ResolvedProfile, best_profile, resolve_override
 
 __all__ = [
     "RigMatch", "BodyStructure", "Limb", "JointName",
@@ -683,15 +683,7 @@ def match_rig(
     # 3. structure: the humanoid check, left and right by geometry, then what is still missing
     user: dict[str, int] = {}
     if override:
-        extra, _ = profile_from_mapping(override).resolve(names)
-        unknown = [m for m in override if m not in extra]
-        if unknown:
-            raise InputError(
-                "markers-map names joints the rig does not have: "
-                + ", ".join(f"{m} -> {override[m]!r}" for m in unknown),
-                source=source, field="markers-map",
-            )
-        user = extra
+        user = resolve_override(override, names, source)
     n_struct = 0
     if body is not None:
         found = body.summary(names)

@@ -151,7 +151,7 @@ def _run_case(case: Case, data_dir: str) -> dict:
     # prior's facing at its first frame, as `celproxy solve --view` takes it)
     yaw0 = facing_yaw(clip.markers()[0], clip.profile.markers)
     given = ((case.view + yaw0 + 180.0) % 360.0 - 180.0, case.elevation)
-    kw = dict(prior_root=clip.motion.root_translation)
+    kw: dict = {}
     if case.focal_factor is None:
         kw["camera"] = scene.camera
     else:

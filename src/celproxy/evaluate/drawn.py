@@ -124,8 +124,7 @@ def _run_drawn(data_dir: str, prior_keys: tuple[str, ...]) -> dict:
         clip = load_clip(str(Path(data_dir) / "mocap" / prior.path))
         t0 = time.perf_counter()
         try:
-            al = align_prior(seq, clip.markers(), clip.profile.markers, clip.motion.fps,
-                             prior_root=clip.motion.root_translation)
+            al = align_prior(seq, clip.markers(), clip.profile.markers, clip.motion.fps)
         except Exception as exc:
             row = {"prior": key, "label": prior.label, "error": f"{type(exc).__name__}: {exc}"}
             if "band" in str(exc):

@@ -66,7 +66,7 @@ def cell(args) -> dict:
         kw = {"camera": scene.camera} if mode == "known" else {"focal": float(scene.camera.K[0, 0, 0])}
         with threadpool_limits(1):
             t0 = time.perf_counter()
-            al = align_prior(d, p.markers(), p.profile.markers, p.motion.fps, prior_root=p.motion.root_translation, **kw)
+            al = align_prior(d, p.markers(), p.profile.markers, p.motion.fps, **kw)
             out["seconds"] = time.perf_counter() - t0
             names = al.markers
             dcols = [d.markers.index(m) for m in names]

@@ -473,6 +473,7 @@ def fit_under_camera(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
     frames, a first timing (the view search's warp). The prior's feet are first brought to the floor
     (:func:`floor_shift`).
     """
+    from .timewarp import sample_prior
     from .view import reflect_prior
 
     results = []
@@ -480,10 +481,10 @@ def fit_under_camera(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
     for mirrored in labellings:
         P = reflect_prior(prior, names) if mirrored else prior
         t = np.asarray(times, float)
-        reg = register_prior(drawn, camera, _at(P, t), t, weights=weights, floor=floor)
+        reg = register_prior(drawn, camera, sample_prior(P, t), t, weights=weights, floor=floor)
         for _ in range(weights.timing_rounds):
             t = retime(drawn, camera, P, reg, t, prior_fps, drawn_fps, reach_s=weights.timing_reach_s)
-            reg = register_prior(drawn, camera, _at(P, t), t, weights=weights, start=reg, floor=floor)
+            reg = register_prior(drawn, camera, sample_prior(P, t), t, weights=weights, start=reg, floor=floor)
         results.append((mirrored, reg, t))
     rms = [r[1].rms_px for r in results]
     # the prior as captured unless the mirrored one fits clearly better: a walk mirrored is the walk half a
@@ -493,13 +494,3 @@ def fit_under_camera(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
     mirrored, reg, t = results[k]
     other = [rms[i] for i in range(len(results)) if i != k]
     return CameraFit(reg, t, mirrored, rms[k], other[0] if other else None)
-
-
-def _at(prior: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Markers at fractional clip frames, linearly interpolated. (N, M, 3) → (F, M, 3)."""
-    n = prior.shape[0]
-    t = np.clip(np.asarray(times, float), 0, n - 1)
-    lo = np.floor(t).astype(int)
-    hi = np.minimum(lo + 1, n - 1)
-    w = (t - lo)[:, None, None]
-    return (1 - w) * prior[lo] + w * prior[hi]

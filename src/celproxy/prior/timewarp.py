@@ -21,7 +21,8 @@ from ..config import WARP_SETTINGS, WarpSettings
 from ..errors import EstimationError
 
 __all__ = ["TimeWarp", "FEATURE_MIN_VISIBLE", "PRIOR_OVERSAMPLING", "feature_columns", "normalised_pose",
-           "fill_gaps", "resample", "time_warp", "warp_path", "pose_distances", "steps_for", "smooth_times"]
+           "fill_gaps", "resample", "time_warp", "warp_path", "pose_distances", "steps_for", "smooth_times",
+           "sample_prior"]
 
 #: A marker enters the DTW feature when it is drawn in at least this fraction of the frames.
 FEATURE_MIN_VISIBLE: float = 0.5
@@ -261,3 +262,13 @@ def time_warp(
     times = np.maximum.accumulate(times)
     cost = float(dist / np.sqrt(len(path) * len(columns)))
     return TimeWarp(np.rint(times).astype(int), times, cost, path, np.asarray(columns))
+
+
+def sample_prior(markers: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Prior markers at fractional clip frames, by linear interpolation. (N, M, 3) → (F, M, 3)."""
+    n = markers.shape[0]
+    t = np.clip(np.asarray(times, float), 0, n - 1)
+    lo = np.floor(t).astype(int)
+    hi = np.minimum(lo + 1, n - 1)
+    w = (t - lo)[:, None, None]
+    return (1 - w) * markers[lo] + w * markers[hi]
