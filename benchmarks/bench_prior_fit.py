@@ -131,7 +131,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="one truth, one view per mode, a few priors")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--modes", default="known,estimated")
+    ap.add_argument("--modes", default="known,estimated", help="camera modes of the matrix ('' for none)")
     ap.add_argument("--no-speed", action="store_true")
     a = ap.parse_args()
     if not DATA.exists():
@@ -140,7 +140,7 @@ def main() -> None:
     priors = (["cmu-cc/cmu_06_01_walk.bvh", "cmu-cgspeed/cmu_131_03_mj_start_hop_stop.bvh",
                "cmu-cgspeed/cmu_01_01_forward_jumps.bvh"] if a.quick else None)
     t0 = time.perf_counter()
-    for mode in a.modes.split(","):
+    for mode in [m for m in a.modes.split(",") if m]:
         print_matrix(run_matrix(str(DATA_DIR), mode, truths, priors, workers=a.workers), mode)
     print(f"\nmatrix in {time.perf_counter() - t0:.0f} s")
     if not a.no_speed:

@@ -88,7 +88,7 @@ def _depth_section(S: Settings, depth: dict, figs: dict, summary: dict) -> list[
           f"tracks the character, elevation {S.elevation:g}°; side view (azimuth 90°, the character's left) and "
           "three-quarter view (45°). The camera is given and so is the orthographic view, as in the paper (the user "
           "turns the prior to the drawing): each prior is fitted as `celproxy solve --camera C --view AZ EL` does "
-          "it — time warp, then registration under the camera (yaw, floor translation, slide along its path). "
+          "it — time warp, then registration under the camera (yaw, floor translation, size, a smooth per-frame path; both labellings, the better kept). "
           "Beside it, what celproxy's automatic view search (beyond the paper) finds; where that differs from the "
           "true view (mirrored labels, or more than 20° off), the prior's depth error with the searched view. Level 1 (attachment points) takes its depth from the registered prior and moves each marker onto "
           "its drawn ray; level 3 is the skeleton (PCA 20, pose descriptor). Errors are absolute, in the camera's "
@@ -162,7 +162,7 @@ def _symptoms(k: str, r: dict, walk_rms: list[float], duration: float) -> str:
         bits.append(f"the time warp matched the {duration:g} s drawing to {r['prior_span_s']:.2f} s of the clip (nearly one pose)")
     if r["prior_travel"] < 0.5 * r["truth_travel"]:
         bits.append(f"its root travels {r['prior_travel']:.2f} m over that stretch against the drawn walk's "
-                    f"{r['truth_travel']:.2f} m, so the registration must slide it along a path it hardly has")
+                    f"{r['truth_travel']:.2f} m, so the registration's per-frame path must carry it where it hardly goes")
     if abs(r["prior_root_depth"] - r["true_root_depth"]) > 1.0:
         bits.append(f"the registration put it {r['prior_root_depth']:.1f} m from the camera (the character is at "
                     f"{r['true_root_depth']:.1f} m)")
@@ -197,7 +197,7 @@ def _paper_finding(ok: list[tuple[str, dict]], v: float, duration: float) -> lis
             worse = rank[pos:]
             L.append(f"*Curved walk worst*: **does not hold** — {c} ranks {pos} of {len(rank)} ({f(cr['level1']['depth'])} m): "
                      f"over its {cr['prior_span_s']:.2f} s stretch matched to the drawing it turns {cr['prior_turn']:.0f}°, "
-                     "a curve the registration's yaw and slide along the prior's own path absorb.")
+                     "a curve the registration's yaw and its free per-frame path absorb.")
             w_walks = [k for k, _ in worse if kinds[k] == "walk"]
             w_other = [(k, r) for k, r in worse if kinds[k] != "walk"]
             if w_walks:
