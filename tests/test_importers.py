@@ -51,7 +51,7 @@ def coco_point(name: str) -> tuple[int, int]:
 
 
 def test_importers_registry():
-    assert set(IMPORTERS) == {"coco", "openpose", "charactergan", "animated-drawings"}
+    assert set(IMPORTERS) == {"coco", "openpose", "charactergan", "animated-drawings", "cvat-video"}
     assert IMPORTERS["openpose"] is import_openpose
 
 
@@ -534,3 +534,53 @@ def test_openpose_folder_without_frames(tmp_path):
     (tmp_path / "a.json").write_text("{}")
     with pytest.raises(InputError, match="no OpenPose JSON files"):
         import_openpose(tmp_path, image_size=(640, 480))
+
+
+# ----------------------------------------------------------------------------------- CVAT for video
+
+CVAT_FIXTURE = Path(__file__).parent / "fixtures" / "cvat_video_skeleton.xml"
+
+
+def test_cvat_video_skeleton_track(tmp_path):
+    from celproxy.io.importers import import_cvat_video
+
+    res = import_cvat_video(CVAT_FIXTURE)
+    seq = res.sequence
+    assert seq.n_frames == 5 and seq.image_size == (640, 480)  # meta/task/size is 5: frame 4 has nothing
+    w = seq.column("l_wrist")
+    assert seq.points[0, w].tolist() == [360.0, 240.0]
+    assert seq.points[1, w].tolist() == [362.0, 240.0]  # occluded: kept as visible by default
+    assert np.isnan(seq.points[2, w]).all()  # outside the frame
+    assert seq.points[3, seq.column("head")].tolist() == [326.0, 100.0]  # nose → head; interpolated frames read
+    assert np.isnan(seq.points[4]).all() and "ghost" in res.unmapped
+    assert any("1 point(s) outside" in n and "1 occluded" in n for n in res.notes), res.notes
+    dropped = import_cvat_video(CVAT_FIXTURE, occluded="drop")
+    assert np.isnan(dropped.sequence.points[1, dropped.sequence.column("l_wrist")]).all()
+
+
+def test_cvat_video_points_tracks_and_bad_input(tmp_path):
+    from celproxy.io.importers import import_cvat_video
+
+    xml = ['<?xml version="1.0"?><annotations><version>1.1</version><meta><task><size>3</size>'
+           '<mode>interpolation</mode><original_size><width>200</width><height>100</height></original_size>'
+           '</task></meta>']
+    for k, (name, x) in enumerate((("left_hip", 50), ("right_hip", 60), ("left_knee", 52), ("right_knee", 62))):
+        xml.append(f'<track id="{k}" label="{name}">' + "".join(
+            f'<points frame="{f}" outside="0" occluded="0" keyframe="1" points="{x + f},{40 + k}"/>' for f in range(3))
+            + "</track>")
+    xml.append("</annotations>")
+    (tmp_path / "annotations.xml").write_text("".join(xml))
+    seq = import_cvat_video(tmp_path).sequence  # the folder
+    assert seq.n_frames == 3 and seq.points[2, seq.column("r_knee")].tolist() == [64.0, 43.0]
+    (tmp_path / "annotations.xml").write_text('<?xml version="1.0"?><!DOCTYPE a [<!ENTITY x "y">]><annotations>&x;</annotations>')
+    with pytest.raises(InputError, match="entities are not allowed"):
+        import_cvat_video(tmp_path)
+    (tmp_path / "annotations.xml").write_text("<annotations><track")
+    with pytest.raises(InputError, match="malformed XML"):
+        import_cvat_video(tmp_path)
+    from click.testing import CliRunner
+
+    from celproxy.cli import main
+
+    r = CliRunner().invoke(main, ["import", "cvat-video", str(CVAT_FIXTURE), "-o", str(tmp_path / "d.json")])
+    assert r.exit_code == 0 and "5 frames" in r.output, r.output

@@ -134,7 +134,7 @@ def info(file: Path, as_json: bool, markers_map: Path | None) -> None:
 # ---------------------------------------------------------------------------------------- import
 
 @main.command("import")
-@click.argument("fmt", metavar="FORMAT", type=click.Choice(["coco", "openpose", "charactergan", "animated-drawings"]))
+@click.argument("fmt", metavar="FORMAT", type=click.Choice(["coco", "openpose", "charactergan", "animated-drawings", "cvat-video"]))
 @click.argument("src", type=click.Path(path_type=Path))
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True, help="The drawing file to write.")
 @click.option("--fps", type=float, help="Drawing frame rate (default: the format's usual rate).")
@@ -143,7 +143,7 @@ def info(file: Path, as_json: bool, markers_map: Path | None) -> None:
 @click.option("--min-confidence", type=float, help="OpenPose: keypoints below this confidence are not visible.")
 @click.option("--images-dir", type=click.Path(path_type=Path), help="OpenPose: folder of the frames' images.")
 @click.option("--merge-distance", type=float, help="OpenPose: merge a second detection within this fraction of the person's size.")
-@click.option("--occluded", type=click.Choice(["keep", "drop"]), help="COCO: keep or drop keypoints labelled occluded (v=1).")
+@click.option("--occluded", type=click.Choice(["keep", "drop"]), help="COCO, CVAT: keep or drop keypoints labelled occluded.")
 @click.option("--category", help="COCO: the keypoint category (name or id) when the file has several.")
 @click.option("--order", type=click.Choice(["auto", "list", "file"]), help="CharacterGAN: frames in the order of "
               "animation_list.txt (auto: when there is one) or of the file names.")
@@ -151,7 +151,8 @@ def info(file: Path, as_json: bool, markers_map: Path | None) -> None:
 def import_(fmt: str, src: Path, output: Path, fps: float | None, image_size, layout: str,
             min_confidence: float | None, images_dir: Path | None, merge_distance: float | None,
             occluded: str | None, category: str | None, order: str | None, force: bool) -> None:
-    """Turn annotations from another tool into a celproxy drawing (FORMAT: coco, openpose, charactergan, animated-drawings)."""
+    """Turn annotations from another tool into a celproxy drawing (FORMAT: coco, openpose, charactergan, animated-drawings,
+    cvat-video)."""
     from .io.drawing_json import check_drawing_output, images_outside, write_drawing
     from .io.importers import IMPORTERS
 
@@ -161,6 +162,9 @@ def import_(fmt: str, src: Path, output: Path, fps: float | None, image_size, la
                      "images_dir": images_dir, "merge_distance": merge_distance}
     coco_only = {"occluded": occluded, "category": int(category) if category and category.isdigit() else category}
     cgan_only = {"order": order}
+    if fmt == "cvat-video" and occluded is not None:
+        opts["occluded"] = occluded
+        coco_only["occluded"] = None
     for name, only, given in (("openpose", openpose_only, fmt == "openpose"), ("coco", coco_only, fmt == "coco"),
                               ("charactergan", cgan_only, fmt == "charactergan")):
         used = {k: v for k, v in only.items() if v is not None}

@@ -21,10 +21,12 @@ from typing import Callable
 
 from ._common import ImportResult
 
-__all__ = ["ImportResult", "IMPORTERS", "import_coco", "import_openpose", "import_charactergan", "import_animated_drawings"]
+__all__ = ["ImportResult", "IMPORTERS", "import_coco", "import_openpose", "import_charactergan", "import_animated_drawings",
+           "import_cvat_video"]
 from .animated_drawings import import_animated_drawings
 from .charactergan import import_charactergan
 from .coco import import_coco
+from .cvat_video import import_cvat_video
 from .openpose import import_openpose
 
 #: Importer by format name (the CLI's ``celproxy import FORMAT``).
@@ -33,5 +35,6 @@ IMPORTERS: dict[str, Callable[..., ImportResult]] = {
     "openpose": import_openpose,
     "charactergan": import_charactergan,
     "animated-drawings": import_animated_drawings,
+    "cvat-video": import_cvat_video,
 }
 

@@ -1,0 +1,196 @@
+"""CVAT for video 1.1 XML (``annotations.xml`` of a CVAT video task, or the folder holding it).
+
+Animators annotate a sequence as *tracks* (the format: https://docs.cvat.ai/docs/other/xml_format):
+
+- a **skeleton track** ``<track label="person"><skeleton frame="F" keyframe="0|1" outside="0|1">``, each
+  skeleton holding one ``<points label="left_wrist" points="x,y" outside="0|1" occluded="0|1"/>`` per
+  element;
+- or one **points track** per keypoint, ``<track label="left_wrist"><points frame="F" points="x,y"
+  outside="0|1" occluded="0|1" keyframe="0|1"/>``.
+
+CVAT exports every frame of a track, its interpolated frames too (``keyframe="0"``); a shape that is
+``outside`` is not in the frame (not visible); an ``occluded`` one is labelled behind something (kept as
+visible, or dropped with ``occluded="drop"``, as the COCO importer does). A keypoint missing from a frame
+is not visible there. Names map to the canonical markers by the same rules as COCO's
+(:func:`celproxy.io.importers._names.alias_marker`). Frames: ``meta/task/size`` (or the last annotated
+frame), their images ``frame_NNNNNN.png`` beside the XML in ``images/`` when present, the image size from
+``meta/task/original_size``.
+
+Parsed with ``defusedxml`` (entity expansion and external entities refused: an XML file someone sent
+cannot make celproxy read other files or exhaust memory).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+from defusedxml import ElementTree
+from defusedxml.common import DefusedXmlException
+
+from ...config import INPUT_LIMITS
+from ...errors import InputError
+from ._common import ImportResult, absolute, check_fps, check_image_size, frame_list, make_result
+from ._names import alias_marker, assign_markers
+
+__all__ = ["import_cvat_video"]
+
+DEFAULT_FPS = 24.0
+_IMAGE_NAMES = ("frame_{:06d}.png", "frame_{:06d}.jpg", "frame_{:06d}.jpeg")
+
+
+def _xml_path(src: str | os.PathLike) -> Path:
+    p = Path(src)
+    if p.is_dir():
+        p = p / "annotations.xml"
+    if not p.is_file():
+        raise InputError("no CVAT annotations.xml here; give the XML file of a CVAT for video export or its folder",
+                         source=str(src))
+    return p
+
+
+def _int(el, key: str, source: str, what: str, default: int | None = None) -> int:
+    v = el.get(key)
+    if v is None:
+        if default is not None:
+            return default
+        raise InputError(f"{what}: missing attribute {key!r}", source=source, field=key)
+    try:
+        n = int(v)
+    except ValueError:
+        raise InputError(f"{what}: {key}={v[:20]!r} is not a whole number", source=source, field=key) from None
+    if not 0 <= n < 10 ** 7:
+        raise InputError(f"{what}: {key}={n} is out of range", source=source, field=key)
+    return n
+
+
+def _point(el, source: str, frame: int, label: str) -> tuple[float, float]:
+    text = el.get("points", "")
+    try:
+        first = text.split(";")[0]
+        x, y = (float(v) for v in first.split(","))
+    except ValueError:
+        raise InputError(f"expected points=\"x,y\", found {text[:40]!r}", source=source, frame=frame,
+                         field=label) from None
+    if not (np.isfinite(x) and np.isfinite(y)):
+        raise InputError("the point must be finite", source=source, frame=frame, field=label)
+    return x, y
+
+
+def import_cvat_video(
+    src: str | os.PathLike,
+    *,
+    fps: float | None = None,
+    image_size: tuple[int, int] | None = None,
+    occluded: str = "keep",
+) -> ImportResult:
+    """Read a CVAT for video 1.1 export (see the module docstring).
+
+    Parameters
+    ----------
+    src : the ``annotations.xml`` file or its folder.
+    fps : frame rate; default 24 (CVAT does not store one).
+    image_size : (width, height); default ``meta/task/original_size``.
+    occluded : ``"keep"`` (occluded points are visible, labelled behind something) or ``"drop"``.
+    """
+    path = _xml_path(src)
+    source = str(path)
+    rate = check_fps(fps, DEFAULT_FPS, source=source)
+    if occluded not in ("keep", "drop"):
+        raise InputError(f"occluded must be 'keep' or 'drop', got {occluded!r}", source=source, field="occluded")
+    if path.stat().st_size > INPUT_LIMITS.max_bvh_bytes:
+        raise InputError("the file is too large for an annotation export", source=source)
+    try:
+        root = ElementTree.parse(str(path)).getroot()
+    except ElementTree.ParseError as exc:
+        raise InputError(f"malformed XML: {exc}", source=source, line=getattr(exc, "position", (None,))[0]) from None
+    except DefusedXmlException as exc:
+        raise InputError(f"refused XML ({type(exc).__name__}: entities are not allowed)", source=source) from None
+    if root.tag != "annotations":
+        raise InputError(f"expected <annotations> as the root, found <{root.tag}>", source=source)
+    version = (root.findtext("version") or "").strip()
+    if version and version != "1.1":
+        raise InputError(f"CVAT XML version {version}; this reads 1.1", source=source, field="version")
+    task = root.find("meta/task")
+    if task is None:
+        task = root.find("meta/job")
+    if task is not None and (task.findtext("mode") or "interpolation").strip() == "annotation":
+        raise InputError("this is a CVAT for images export (mode annotation); use `celproxy import coco` with a "
+                         "COCO keypoints export of the task", source=source, field="mode")
+
+    # per (frame, keypoint name): (x, y) or None where outside / dropped
+    seen: dict[tuple[int, str], tuple[float, float] | None] = {}
+    names: list[str] = []
+    occluded_n = outside_n = 0
+    tracks = root.findall("track")
+    if not tracks:
+        raise InputError("no <track> elements: a CVAT for video export holds its annotations as tracks",
+                         source=source, field="track")
+    people = [t for t in tracks if t.find("skeleton") is not None]
+    if len(people) > 1:
+        raise InputError(f"{len(people)} skeleton tracks; celproxy reads one character per drawing", source=source,
+                         field="track")
+    for t, track in enumerate(tracks):
+        shapes = []
+        for sk in track.findall("skeleton"):
+            f = _int(sk, "frame", source, f"track {t} skeleton")
+            whole_out = sk.get("outside") == "1"
+            for pt in sk.findall("points"):
+                shapes.append((f, pt.get("label", ""), pt, whole_out))
+        for pt in track.findall("points"):
+            f = _int(pt, "frame", source, f"track {t} points")
+            shapes.append((f, track.get("label", ""), pt, False))
+        for f, label, pt, whole_out in shapes:
+            if not label:
+                raise InputError("a point without a label", source=source, frame=f, field="label")
+            if label not in names:
+                names.append(label)
+            if whole_out or pt.get("outside") == "1":
+                outside_n += 1
+                seen[(f, label)] = None
+                continue
+            if pt.get("occluded") == "1":
+                occluded_n += 1
+                if occluded == "drop":
+                    seen[(f, label)] = None
+                    continue
+            seen[(f, label)] = _point(pt, source, f, label)
+    if not seen:
+        raise InputError("the tracks hold no points", source=source, field="track")
+    last = max(f for f, _ in seen)
+    size_text = task.findtext("size") if task is not None else None
+    n_frames = max(last + 1, int(size_text) if size_text and size_text.strip().isdigit() else 0)
+    values = np.full((n_frames, len(names), 2), np.nan)
+    col = {n: k for k, n in enumerate(names)}
+    for (f, label), xy in seen.items():
+        if xy is not None:
+            values[f, col[label]] = xy
+    if image_size is None:
+        orig = task.find("original_size") if task is not None else None
+        if orig is None:
+            raise InputError("no meta/task/original_size; pass --image-size W H", source=source, field="original_size")
+        try:
+            image_size = (int(orig.findtext("width") or ""), int(orig.findtext("height") or ""))
+        except ValueError:
+            raise InputError("original_size needs whole-number width and height", source=source,
+                             field="original_size") from None
+    size = check_image_size(tuple(image_size), source=source)
+    images_dir = path.parent / "images"
+    images: list[str | None] = [None] * n_frames
+    if images_dir.is_dir():
+        for f in range(n_frames):
+            for pattern in _IMAGE_NAMES:
+                p = images_dir / pattern.format(f)
+                if p.is_file():
+                    images[f] = absolute(p)
+                    break
+    columns, unmapped, notes = assign_markers(names, alias_marker)
+    empty = [f for f in range(n_frames) if np.isnan(values[f]).all()]
+    if empty:
+        notes.append(f"{frame_list(empty)}: no visible keypoints")
+    if outside_n or occluded_n:
+        notes.append(f"{outside_n} point(s) outside the frame (not visible); {occluded_n} occluded "
+                     f"({'kept as visible' if occluded == 'keep' else 'dropped'})")
+    return make_result(source=source, names=names, columns=columns, values=values, image_size=size, fps=rate,
+                       images=images, unmapped=unmapped, notes=notes)
