@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from celproxy.evaluate.matrix import TRUTHS, _scene, matrix_lines, run_matrix, summarize
+from celproxy.evaluate.matrix import TRUTHS, draw_truth, matrix_lines, run_matrix, summarize
 
 HERE = Path(__file__).resolve().parent
 DATA_DIR = HERE.parent.parent / "shared" / "data"
@@ -61,7 +61,7 @@ def speed(repeats: int = 3) -> None:
     from reference_prior_fit import reference_fit
 
     truth, prior_path, view = "cmu-cc/cmu_07_03_walk.bvh", "cmu-cc/cmu_06_01_walk.bvh", 90.0
-    scene = _scene(str(DATA_DIR), truth, view)
+    scene = draw_truth(str(DATA_DIR), truth, view)
     d = scene.drawing
     F = d.n_frames
     p = read_clip(DATA / prior_path)

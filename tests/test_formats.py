@@ -121,6 +121,9 @@ def test_camera_round_trip(tmp_path):
     [
         (lambda d: d["frames"][0].update(R=[[1, 0, 0], [0, 2, 0], [0, 0, 1]]), "R is not a rotation", "R"),
         (lambda d: d["frames"][0].update(R=[[1, 0, 0], [0, 1, 0], [0, 0, -1]]), "R is not a rotation", "R"),
+        # found by the fuzz test: a huge entry overflowed RᵀR (a RuntimeWarning, not a one-line error)
+        (lambda d: d["frames"][0].update(R=[[1e308, 0, 0], [0, 1, 0], [0, 0, 1]]), "R is not a rotation", "R"),
+        (lambda d: d["frames"][0].update(t=[0, 0, 1e9]), "expected at most", "t"),
         (lambda d: d["frames"][0].update(K=[[800, 0, 320], [0, 800, 240], [0, 1, 1]]), "expected K =", "K"),
         (lambda d: d["frames"][0].update(t=[0, 1]), "expected a list of 3 numbers", "t"),
         (lambda d: d["frames"][0].update(t=[0, 1, float("nan")]), "expected a finite number", "t"),

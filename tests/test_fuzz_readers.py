@@ -133,23 +133,13 @@ def _write(tmp_path: Path, name: str, text: str, frames: str) -> Path:
     return p
 
 
+@pytest.mark.parametrize("mutation", [text_mutation, tree_mutation], ids=["text", "document"])
 @pytest.mark.parametrize("name", sorted(READERS))
-def test_json_readers_survive_text_mutations(seeds, tmp_path, name):
+def test_json_readers_survive_mutations(seeds, tmp_path, name, mutation):
     @SETTINGS
     @given(data=st.data())
     def check(data):
-        text = data.draw(text_mutation(seeds[name]))
-        _check(READERS[name], _write(tmp_path, name, text, seeds["frames"]))
-
-    check()
-
-
-@pytest.mark.parametrize("name", sorted(READERS))
-def test_json_readers_survive_document_mutations(seeds, tmp_path, name):
-    @SETTINGS
-    @given(data=st.data())
-    def check(data):
-        text = data.draw(tree_mutation(seeds[name]))
+        text = data.draw(mutation(seeds[name]))
         _check(READERS[name], _write(tmp_path, name, text, seeds["frames"]))
 
     check()

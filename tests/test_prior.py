@@ -91,7 +91,7 @@ def test_slide_beats_rigid_transform_for_a_faster_walk(scene, other_walk):
     prior = other_walk.markers()[v.warp.prior_frames]
     errs = {}
     for slide in (False, True):
-        r = register_prior(d.points, scene.camera, prior, v.warp.prior_times, slide=slide)
+        r = register_prior(d.points, scene.camera, prior, slide=slide)
         errs[slide] = np.abs(scene.camera.frames(d.n_frames).depth(r.points) - scene.depth).mean()
     print(f"depth error: rigid {errs[False]:.3f} m, with slide {errs[True]:.3f} m")
     assert errs[True] < errs[False]

@@ -352,10 +352,14 @@ class InputLimits:
     max_image_side: int = 65536
     #: Metres of any coordinate in a proxy, camera or clip (a km-sized scene is a unit mistake).
     max_coordinate_m: float = 1.0e5
+    #: Pixels of a camera's intrinsics (focal length, principal point): a 65,536 px image with a long lens.
+    max_focal_px: float = 1.0e7
     #: Joints of a BVH hierarchy.
     max_joints: int = 1000
     #: Bytes of a BVH file read by celproxy (a long clip is tens of MB).
     max_bvh_bytes: int = 1 << 30
+    #: Bytes of an annotation export celproxy imports (a CVAT XML of a long shot is tens of MB).
+    max_annotation_bytes: int = 1 << 30
     #: Largest magnitude of a BVH number (an offset in millimetres or an angle in degrees): 10 km in mm.
     max_bvh_value: float = 1.0e7
 

@@ -22,9 +22,9 @@ from .core.motion import Motion, mirror_motion
 from .core.rotations import rotation_y
 from .errors import InputError
 from .prior.descriptor import retarget_upper_body
-from .prior.register import Registration, fit_under_camera, register_prior
+from .prior.register import Registration, fit_under_camera
 from .prior.timewarp import TimeWarp, sample_prior, time_warp
-from .prior.view import ViewEstimate, mirror_permutation, reflect_prior, search_view
+from .prior.view import ViewEstimate, reflect_prior, search_view
 from .proxies.model import Proxy
 from .proxies.points import solve_attachment_points
 from .proxies.scan import scan_limbs
@@ -197,7 +197,7 @@ def align_prior(
         if fit.mirrored:
             prior = reflect_prior(captured, names)
         if fit.mirrored != mirrored:
-            view = view_of_registration(registration, cam, names)
+            view = view_of_registration(registration, cam)
         mirrored = fit.mirrored
         if fit.other_rms_px is not None:
             notes.append(f"labelling {'mirrored' if mirrored else 'as captured'} chosen by the registration: "
@@ -227,7 +227,7 @@ def align_prior(
                           camera is None, points, xm, err, registration, estimate, tuple(notes))
 
 
-def view_of_registration(registration: Registration, camera: Camera, names: tuple[str, ...]) -> tuple[float, float]:
+def view_of_registration(registration: Registration, camera: Camera) -> tuple[float, float]:
     """The orthographic view (azimuth, elevation), degrees in the prior's world, of a known camera over the
     registered prior: the direction from the prior's centre to the camera centre, turned back by the
     registration's yaw, at the middle drawn frame."""
@@ -256,8 +256,16 @@ def depth_check(drawn: np.ndarray, points: np.ndarray, camera: Camera) -> list[s
                    f"{np.nanmin(z):.2f} m): the camera or the registration is wrong")
         return out
     vis = np.isfinite(drawn[..., 0])
-    spread2d = np.array([np.linalg.norm(np.ptp(d[v], axis=0)) if v.sum() >= 2 else np.nan for d, v in zip(drawn, vis)])
-    spread3d = np.array([np.linalg.norm(np.ptp(p[v], axis=0)) if v.sum() >= 2 else np.nan for p, v in zip(points, vis)])
+
+    def spread(X):  # (F,) the diagonal of each frame's bounding box over the drawn markers
+        hi = np.where(vis[..., None], X, -np.inf).max(axis=1)
+        lo = np.where(vis[..., None], X, np.inf).min(axis=1)
+        many = vis.sum(1) >= 2
+        return np.where(many, np.linalg.norm(np.where(many[:, None], hi - lo, 0.0), axis=-1), np.nan)
+
+    if not (vis.sum(1) >= 2).any():
+        return out
+    spread2d, spread3d = spread(drawn), spread(points)
     f = camera.K[:, 0, 0]
     ok = np.isfinite(spread2d) & (spread2d > 1.0)
     if not ok.any():
@@ -393,7 +401,7 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
     motion = markers_to_motion(base, prior_profile, joint_names, solved)
     if alignment.registration is not None:
         reg = alignment.registration
-        offsets = reg.frame_offsets(times)
+        offsets = reg.frame_offsets()
         motion = place(motion, reg.yaw, reg.centre, offsets, reg.scale)
         R = rotation_y(np.radians(reg.yaw))
         solved = reg.scale * (solved - reg.centre) @ R.T + reg.centre + offsets[:, None]

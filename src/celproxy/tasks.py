@@ -190,7 +190,7 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
     say(f"fitting the prior to {drawing.n_frames} frames: time warp, view, camera")
     run = run_align(drawing_path, prior_path, view=view, camera_path=camera_path, focal=focal,
                     band=band, prior_range=prior_range, markers_map=markers_map, weights=weights,
-                    output=output, extra_inputs=(library, *pca_set), force=force)
+                    extra_inputs=(library, *pca_set))  # the output was checked above, before the search
     al, clip, rel, first = run.alignment, run.clip, run.relative_view, run.first_frame
     images = masks = None
     if "volumes" in levels:

@@ -26,7 +26,6 @@ GET  /api/review      the last solve reprojected: points, errors, volume outline
 
 from __future__ import annotations
 
-import json
 import math
 import threading
 from pathlib import Path, PurePosixPath

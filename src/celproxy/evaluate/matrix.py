@@ -12,7 +12,6 @@ prints the same matrix with the speed beside the fit before issue 13 and an inde
 
 from __future__ import annotations
 
-import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
@@ -21,7 +20,7 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["TRUTHS", "WALKS", "JUMPY", "VIEWS", "cell", "run_matrix", "summarize", "matrix_lines", "all_priors"]
+__all__ = ["draw_truth", "TRUTHS", "WALKS", "JUMPY", "VIEWS", "cell", "run_matrix", "summarize", "matrix_lines", "all_priors"]
 
 TRUTHS = ("cmu-cc/cmu_07_03_walk.bvh", "cmu-cc/cmu_06_01_walk.bvh", "cmu-cgspeed/cmu_12_01_walk.bvh",
           "cmu-cgspeed/cmu_16_11_walk_veer_left.bvh", "cmu-cgspeed/cmu_131_01_mj_start_walk_stop.bvh")
@@ -39,9 +38,11 @@ def subject(path: str) -> str:
     return name.split("_")[1] if name.startswith("cmu_") else name
 
 
-def _scene(data_dir: str, truth: str, view: float):
-    from celproxy.io.mocap import read_clip
-    from celproxy.synth import SynthOptions, make_scene
+def draw_truth(data_dir: str, truth: str, view: float):
+    """The synthetic drawing of one matrix cell: the clip ``truth`` (relative to ``data_dir/mocap``) drawn
+    from azimuth ``view``, as :mod:`celproxy.synth` does (a :class:`~celproxy.synth.SynthScene`)."""
+    from ..io.mocap import read_clip
+    from ..synth import SynthOptions, make_scene
 
     clip = read_clip(Path(data_dir) / "mocap" / truth)
     opts = SynthOptions(azimuth=view, elevation=5.0, fps=24.0, duration=2.0, image_size=(640, 480), tracking=True)
@@ -51,15 +52,14 @@ def _scene(data_dir: str, truth: str, view: float):
 def cell(args) -> dict:
     """One cell: (truth, view, prior, mode) → depth error, labelling, skeleton check, time."""
     data_dir, truth, view, prior_path, mode = args
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     from threadpoolctl import threadpool_limits
 
-    from celproxy.io.mocap import read_clip
-    from celproxy.pipeline import align_prior, solve_proxy
+    from ..io.mocap import read_clip
+    from ..pipeline import align_prior, solve_proxy
 
     out = {"truth": truth, "view": view, "prior": prior_path, "mode": mode}
     try:
-        scene = _scene(data_dir, truth, view)
+        scene = draw_truth(data_dir, truth, view)
         d = scene.drawing
         F = d.n_frames
         p = read_clip(Path(data_dir) / "mocap" / prior_path)

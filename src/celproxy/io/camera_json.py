@@ -7,11 +7,11 @@ from typing import Any
 
 import numpy as np
 
-from ..config import TOL
+from ..config import INPUT_LIMITS, TOL
 from ..core.camera import Camera
 from ..errors import InputError
 from .atomic import atomic_write_json
-from .jsonfile import as_fps, as_image_size, as_number, check_header, load_json
+from .jsonfile import as_image_size, as_number, check_header, load_json
 
 __all__ = ["FORMAT", "read_camera", "camera_from_dict", "camera_to_dict", "write_camera"]
 
@@ -19,15 +19,21 @@ FORMAT = "celproxy.camera"
 VERSIONS = (1,)
 
 
-def _matrix(v: Any, rows: int, cols: int, *, source: str, frame: int, field: str) -> np.ndarray:
+def _matrix(v: Any, rows: int, cols: int, *, source: str, frame: int, field: str, bound: float) -> np.ndarray:
+    """A rows × cols matrix (cols 1: a vector) of finite numbers of magnitude at most ``bound``."""
     shape = f"{rows}x{cols}" if cols > 1 else f"{rows}"
     if cols == 1:
         if not isinstance(v, list) or len(v) != rows:
             raise InputError(f"expected a list of {rows} numbers", source=source, frame=frame, field=field)
-        return np.array([as_number(x, source=source, frame=frame, field=field) for x in v])
-    if not isinstance(v, list) or len(v) != rows or not all(isinstance(r, list) and len(r) == cols for r in v):
+        out = np.array([as_number(x, source=source, frame=frame, field=field) for x in v])
+    elif not isinstance(v, list) or len(v) != rows or not all(isinstance(r, list) and len(r) == cols for r in v):
         raise InputError(f"expected a {shape} matrix as a list of {rows} rows", source=source, frame=frame, field=field)
-    return np.array([[as_number(x, source=source, frame=frame, field=field) for x in r] for r in v])
+    else:
+        out = np.array([[as_number(x, source=source, frame=frame, field=field) for x in r] for r in v])
+    if np.abs(out).max() > bound:
+        raise InputError(f"a number of magnitude {np.abs(out).max():.3g}; expected at most {bound:g}", source=source,
+                         frame=frame, field=field)
+    return out
 
 
 def read_camera(path: str | os.PathLike, n_frames: int | None = None) -> Camera:
@@ -51,15 +57,17 @@ def camera_from_dict(doc: Any, *, source: str = "<camera>", n_frames: int | None
     for i, fr in enumerate(frames):
         if not isinstance(fr, dict):
             raise InputError("expected an object with K, R, t", source=source, frame=i)
-        K = _matrix(fr.get("K"), 3, 3, source=source, frame=i, field="K")
-        R = _matrix(fr.get("R"), 3, 3, source=source, frame=i, field="R")
-        t = _matrix(fr.get("t"), 3, 1, source=source, frame=i, field="t")
+        K = _matrix(fr.get("K"), 3, 3, source=source, frame=i, field="K", bound=INPUT_LIMITS.max_focal_px)
+        R = _matrix(fr.get("R"), 3, 3, source=source, frame=i, field="R", bound=np.inf)
+        t = _matrix(fr.get("t"), 3, 1, source=source, frame=i, field="t", bound=INPUT_LIMITS.max_coordinate_m)
         if not np.allclose(K[2], [0, 0, 1]) or K[0, 0] <= 0 or K[1, 1] <= 0 or abs(K[1, 0]) > 0:
             raise InputError(
                 "expected K = [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0",
                 source=source, frame=i, field="K",
             )
-        if np.abs(R.T @ R - np.eye(3)).max() > tol or abs(np.linalg.det(R) - 1) > tol:
+        # a rotation's entries are at most 1: checked first, so a huge entry cannot overflow the products
+        if (np.abs(R).max() > 1.0 + tol or np.abs(R.T @ R - np.eye(3)).max() > tol
+                or abs(np.linalg.det(R) - 1) > tol):
             raise InputError("R is not a rotation (orthonormal, determinant +1)", source=source, frame=i, field="R")
         Ks.append(K)
         Rs.append(R)

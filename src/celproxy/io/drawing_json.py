@@ -15,7 +15,7 @@ from ..core.drawing import LIMB_NAMES, DrawnSequence
 from ..core.markers import MARKER_PARENT, MARKERS
 from ..errors import InputError
 from .atomic import atomic_write_json
-from .jsonfile import as_fps, as_image_size, as_number, as_point, check_header, load_json
+from .jsonfile import as_fps, as_image_size, as_point, check_header, load_json
 
 __all__ = ["FORMAT", "read_drawing", "drawing_from_dict", "drawing_to_dict", "write_drawing", "drawing_files", "check_drawing_output",
            "allow_outside_images", "images_outside", "ALLOW_OUTSIDE_IMAGES"]
@@ -206,7 +206,7 @@ def check_drawing_output(path: str | os.PathLike, *, inputs=(), force: bool = Fa
         except OSError as exc:
             raise InputError(f"cannot be read to check what it is ({exc.strerror})", source=str(path)) from None
         if f'"format": "{FORMAT}"'.encode() not in head:
-            raise InputError(f"exists and is not a celproxy drawing; choose another output file or pass --force to "
+            raise InputError("exists and is not a celproxy drawing; choose another output file or pass --force to "
                              "overwrite it", source=str(path))
 
 

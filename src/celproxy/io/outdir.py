@@ -84,8 +84,8 @@ def foreign_files(path: str | os.PathLike) -> list[str]:
     path = Path(path)
     written = _manifest(path)
     present = _files_under(path)
-    if written is None:
-        return present if present else ([] if not any(path.iterdir()) else sorted(p.name for p in path.iterdir()))
+    if written is None:  # every file, or the empty folders when there is none
+        return present or sorted(p.name for p in path.iterdir())
     if "*" in written:
         return []
     return [f for f in present if f not in written]

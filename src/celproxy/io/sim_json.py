@@ -18,7 +18,7 @@ from typing import Any
 
 from ..errors import InputError
 from .atomic import atomic_write_json
-from .jsonfile import as_fps, as_image_size, as_number, check_header, load_json
+from .jsonfile import as_fps, as_image_size, check_header, load_json
 
 __all__ = ["FORMAT", "VERSIONS", "DEPTH_UNITS", "SimFrame", "SimRun", "read_sim", "sim_from_dict", "sim_to_dict",
            "write_sim", "check_sim_files"]

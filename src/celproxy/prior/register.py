@@ -22,10 +22,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..config import REGISTRATION_WEIGHTS, RegistrationWeights
+from ..config import REGISTRATION_WEIGHTS, WARP_SETTINGS, RegistrationWeights
 from ..core.camera import Camera
 from ..core.rotations import rotation_y
 from ..errors import EstimationError
+from .timewarp import PRIOR_OVERSAMPLING, sample_prior, smooth_times, steps_for, warp_path
+from .view import reflect_prior
 
 __all__ = ["Registration", "register_prior", "retime", "CameraFit", "fit_under_camera", "floor_shift"]
 
@@ -51,7 +53,7 @@ class Registration:
     centre: np.ndarray
     floor: float = 0.0
 
-    def frame_offsets(self, prior_times: np.ndarray | None = None) -> np.ndarray:
+    def frame_offsets(self) -> np.ndarray:
         """(F, 3) metres: what each frame adds after the scaled yaw about ``centre``:
         X' = s R_y (X + floor − centre) + centre + offset_i (the translation plus the frame's offset)."""
         off = np.zeros((len(self.slide), 3))
@@ -60,7 +62,7 @@ class Registration:
         lift = self.scale * np.array([0.0, self.floor, 0.0]) @ R.T
         return off + self.translation + lift
 
-    def apply(self, prior: np.ndarray, prior_times: np.ndarray | None = None) -> np.ndarray:
+    def apply(self, prior: np.ndarray) -> np.ndarray:
         """The same transform applied to the prior at other clip times. prior : (F, M, 3) → (F, M, 3)."""
         R = rotation_y(np.radians(self.yaw))
         return self.scale * (prior - self.centre) @ R.T + self.centre + self.frame_offsets()[:, None, :]
@@ -100,7 +102,6 @@ def register_prior(
     drawn: np.ndarray,
     camera: Camera,
     prior: np.ndarray,
-    prior_times: np.ndarray | None = None,
     *,
     weights: RegistrationWeights = REGISTRATION_WEIGHTS,
     slide: bool = True,
@@ -114,7 +115,6 @@ def register_prior(
     drawn : (F, M, 2) float, pixels, NaN where missing
     camera : Camera with F frames or one (static)
     prior : (F, M, 3) float, metres: the prior's markers at the time-aligned frames (its own world)
-    prior_times : (F,) float, fractional clip frames (kept with the result; the fit does not need them)
     slide : also fit the per-frame horizontal offset (False: the similarity alone)
     start : an earlier registration of the same prior (another timing): its transform is the start and
         the yaw starts are skipped
@@ -385,9 +385,6 @@ def retime(drawn: np.ndarray, camera: Camera, prior: np.ndarray, registration: R
     drawn (F, M, 2) px; prior (N, M, 3) m, the clip in the registration's columns; times (F,) clip frames.
     Returns (F,) clip frames, monotone.
     """
-    from ..config import WARP_SETTINGS
-    from .timewarp import PRIOR_OVERSAMPLING, steps_for, warp_path
-
     settings = WARP_SETTINGS if settings is None else settings
     F, M = drawn.shape[:2]
     N = prior.shape[0]
@@ -398,7 +395,6 @@ def retime(drawn: np.ndarray, camera: Camera, prior: np.ndarray, registration: R
     S = len(samples)
     reach = int(np.ceil(reach_s * drawn_fps * PRIOR_OVERSAMPLING))
     centre_idx = np.searchsorted(samples, times)
-    B = 2 * reach + 1
     js = np.clip(centre_idx[:, None] + np.arange(-reach, reach + 1)[None, :], 0, S - 1)  # (F, B)
     t = samples[js]
     lo = np.floor(t).astype(int)
@@ -407,19 +403,17 @@ def retime(drawn: np.ndarray, camera: Camera, prior: np.ndarray, registration: R
     X = (1 - w) * prior[lo] + w * prior[hi]  # (F, B, M, 3)
     R = rotation_y(np.radians(registration.yaw))
     c = registration.centre
-    off = registration.frame_offsets(times)  # (F, 3)
-    Xw = registration.scale * (X - c) @ R.T + c + off[:, None, None, :]
-    Xc = np.einsum("fij,fbmj->fbmi", cam.R, Xw) + cam.t[:, None, None, :]
-    z = Xc[..., 2:3]
-    uv = np.einsum("fij,fbmj->fbmi", cam.K[:, :2, :2], Xc[..., :2] / np.where(np.abs(z) < 1e-9, 1e-9, z)) \
-        + cam.K[:, None, None, :2, 2]
+    Xw = registration.scale * (X - c) @ R.T + c + registration.frame_offsets()[:, None, None, :]
+    uv = cam.project(Xw.reshape(F, -1, 3)).reshape(X.shape[:3] + (2,))  # NaN behind the camera
+    behind = np.isnan(uv[..., 0]).any(-1)  # (F, B)
+    uv = np.nan_to_num(uv)
     d = np.where(vis[..., None], drawn, 0.0)
     n = np.maximum(vis.sum(1), 1)[:, None]
     dc = d - (d * vis[..., None]).sum(1, keepdims=True) / n[..., None]
     uc = uv - (uv * vis[:, None, :, None]).sum(2, keepdims=True) / n[:, None, :, None]
     err = ((uc - dc[:, None]) ** 2).sum(-1) * vis[:, None, :]
     band_cost = err.sum(-1) / n  # (F, B) mean squared px
-    band_cost[(z[..., 0] <= 0).any(-1)] = np.inf
+    band_cost[behind] = np.inf
     cost = np.full((F, S), np.inf)
     np.put_along_axis(cost, js, band_cost, axis=1)
     lo_s, hi_s = steps_for(settings)
@@ -437,8 +431,6 @@ def retime(drawn: np.ndarray, camera: Camera, prior: np.ndarray, registration: R
     den = c0 - 2 * c1 + c2
     shift = np.where(ok & (den > 0), 0.5 * (c0 - c2) / np.where(den > 0, den, 1.0), 0.0)
     out[i] = out[i] + np.clip(shift, -0.5, 0.5) * step
-    from .timewarp import smooth_times
-
     return np.clip(smooth_times(out, settings.smoothing), 0.0, N - 1.0)
 
 
@@ -473,18 +465,15 @@ def fit_under_camera(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
     frames, a first timing (the view search's warp). The prior's feet are first brought to the floor
     (:func:`floor_shift`).
     """
-    from .timewarp import sample_prior
-    from .view import reflect_prior
-
     results = []
     floor = floor_shift(prior, names, weights.floor_band)
     for mirrored in labellings:
         P = reflect_prior(prior, names) if mirrored else prior
         t = np.asarray(times, float)
-        reg = register_prior(drawn, camera, sample_prior(P, t), t, weights=weights, floor=floor)
+        reg = register_prior(drawn, camera, sample_prior(P, t), weights=weights, floor=floor)
         for _ in range(weights.timing_rounds):
             t = retime(drawn, camera, P, reg, t, prior_fps, drawn_fps, reach_s=weights.timing_reach_s)
-            reg = register_prior(drawn, camera, sample_prior(P, t), t, weights=weights, start=reg, floor=floor)
+            reg = register_prior(drawn, camera, sample_prior(P, t), weights=weights, start=reg, floor=floor)
         results.append((mirrored, reg, t))
     rms = [r[1].rms_px for r in results]
     # the prior as captured unless the mirrored one fits clearly better: a walk mirrored is the walk half a

@@ -23,7 +23,6 @@ cannot make celproxy read other files or exhaust memory).
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 import numpy as np
 from defusedxml import ElementTree
@@ -31,7 +30,8 @@ from defusedxml.common import DefusedXmlException
 
 from ...config import INPUT_LIMITS
 from ...errors import InputError
-from ._common import ImportResult, absolute, check_fps, check_image_size, frame_list, make_result
+from ..jsonfile import check_regular_file
+from ._common import ImportResult, absolute, check_fps, check_image_size, frame_list, make_result, source_file
 from ._names import alias_marker, assign_markers
 
 __all__ = ["import_cvat_video"]
@@ -40,21 +40,9 @@ DEFAULT_FPS = 24.0
 _IMAGE_NAMES = ("frame_{:06d}.png", "frame_{:06d}.jpg", "frame_{:06d}.jpeg")
 
 
-def _xml_path(src: str | os.PathLike) -> Path:
-    p = Path(src)
-    if p.is_dir():
-        p = p / "annotations.xml"
-    if not p.is_file():
-        raise InputError("no CVAT annotations.xml here; give the XML file of a CVAT for video export or its folder",
-                         source=str(src))
-    return p
-
-
-def _int(el, key: str, source: str, what: str, default: int | None = None) -> int:
+def _int(el, key: str, source: str, what: str) -> int:
     v = el.get(key)
     if v is None:
-        if default is not None:
-            return default
         raise InputError(f"{what}: missing attribute {key!r}", source=source, field=key)
     try:
         n = int(v)
@@ -94,13 +82,12 @@ def import_cvat_video(
     image_size : (width, height); default ``meta/task/original_size``.
     occluded : ``"keep"`` (occluded points are visible, labelled behind something) or ``"drop"``.
     """
-    path = _xml_path(src)
+    path = source_file(src, "annotations.xml", "a CVAT for video")
     source = str(path)
+    check_regular_file(path, what="CVAT XML file", max_bytes=INPUT_LIMITS.max_annotation_bytes)
     rate = check_fps(fps, DEFAULT_FPS, source=source)
     if occluded not in ("keep", "drop"):
         raise InputError(f"occluded must be 'keep' or 'drop', got {occluded!r}", source=source, field="occluded")
-    if path.stat().st_size > INPUT_LIMITS.max_bvh_bytes:
-        raise InputError("the file is too large for an annotation export", source=source)
     try:
         root = ElementTree.parse(str(path)).getroot()
     except ElementTree.ParseError as exc:
