@@ -564,3 +564,39 @@ def test_speed_at_512x384_with_a_whole_figure():
         res = composite(img, segs, deps, beauty, depth, segmentation=s, half_widths=hw)
         assert time.perf_counter() - t0 < 1.0
         assert res.drawing.eta.any()
+
+
+# ---------------------------------------------------------------- photographed paper
+
+def test_gray_paper_photographed_as_opaque_rgba():
+    """A drawing photographed on gray paper and saved as RGBA with an opaque alpha (as AnimatedDrawings
+    saves its textures): the paper is not ink, so the element shows over it, lit like the paper, and
+    where nothing is added the drawing comes through exactly."""
+    paper = np.array([150, 145, 140], np.uint8)
+    rng = np.random.default_rng(3)
+    img = np.empty((H, W, 4), np.uint8)
+    img[..., :3] = np.clip(paper.astype(int) + rng.integers(-3, 4, size=(H, W, 3)), 0, 255)
+    img[..., 3] = 255
+    img[ROW - 1:ROW + 2, X0:X1 + 1, :3] = (40, 40, 120)  # the arm, in blue ink
+    segs, deps = np.array([[[X0, ROW], [X1, ROW]]], float), np.array([[Z_ARM, Z_ARM]])
+    beauty = np.zeros((H, W, 4), np.uint8)
+    beauty[PLANE_ROWS, :SPLIT] = (*RED, 255)
+    depth_r = np.full((H, W), np.inf, np.float32)
+    depth_r[PLANE_ROWS, :SPLIT] = 2.5
+    layer = drawing_layer(img)
+    assert not layer.has_alpha and layer.alpha[2, 2] < 0.05  # the paper is not ink
+    res = composite(img, segs, deps, beauty, depth_r, half_widths=np.array([[9.0, 9.0]]))
+    out = res.image.astype(int)
+    np.testing.assert_array_equal(out[:, SPLIT:], img[:, SPLIT:, :3])  # nothing added: exactly the drawing
+    np.testing.assert_array_equal(out[:8], img[:8, :, :3])
+    over_paper = out[PLANE_ROWS.start + 2, 2]
+    assert over_paper[0] >= 140 and over_paper[1] <= 3 and over_paper[2] <= 3, over_paper  # red, lit like paper
+
+
+def test_white_border_keeps_white_paper():
+    """Line art on white: the paper is white and the layer is the paper's formula unchanged."""
+    img = np.full((H, W), 255, np.uint8)
+    img[ROW, X0:X1] = 0
+    layer = drawing_layer(img)
+    assert np.array_equal(np.asarray(layer.paper), np.ones(3, np.float32))
+    np.testing.assert_allclose(layer.alpha, 1 - img / 255, atol=1e-6)

@@ -178,13 +178,29 @@ def test_animated_drawings_humanoids(char):
 
 
 @needs_data
-@pytest.mark.parametrize("char, extra", [("char5", "right_shoulder1"), ("char6", "right_hip_b")])
-def test_animated_drawings_odd_characters_report_unmapped(char, extra):
-    res = import_animated_drawings(CHARACTERS / char / "char_cfg.yaml")
-    assert extra in res.unmapped
-    assert "root" not in res.unmapped
-    assert {"pelvis", "chest", "neck"} <= set(res.sequence.markers)
-    assert "r_shoulder" not in res.sequence.markers
+@pytest.mark.parametrize("char, limb", [("char5", "right_hand1 (on torso)"), ("char6", "right_foot_b (on root)")])
+def test_animated_drawings_other_body_plans_refused(char, limb):
+    """Six arms (char5) or four legs and no arms (char6): limbs no marker names, and no humanoid's
+    wrists or ankles; refused, naming the limbs' ends."""
+    with pytest.raises(InputError) as err:
+        import_animated_drawings(CHARACTERS / char / "char_cfg.yaml")
+    assert err.value.field == "skeleton" and limb in str(err.value)
+
+
+def test_animated_drawings_extra_limbs_beside_a_humanoid_left_out(tmp_path):
+    """A humanoid with one extra arm: the four limbs are imported, the extra one is said to be left out."""
+    joints = [("root", 50, 60, None), ("hip", 50, 60, "root"), ("torso", 50, 30, "hip"), ("neck", 50, 20, "torso")]
+    for side, dx in (("left", 1), ("right", -1)):
+        joints += [(f"{side}_shoulder", 50 + 8 * dx, 30, "torso"), (f"{side}_elbow", 50 + 14 * dx, 40, f"{side}_shoulder"),
+                   (f"{side}_hand", 50 + 18 * dx, 50, f"{side}_elbow"), (f"{side}_hip", 50 + 5 * dx, 60, "hip"),
+                   (f"{side}_knee", 50 + 6 * dx, 75, f"{side}_hip"), (f"{side}_foot", 50 + 6 * dx, 90, f"{side}_knee")]
+    joints += [("tail_base", 50, 62, "hip"), ("tail_tip", 60, 70, "tail_base")]
+    doc = {"width": 100, "height": 100,
+           "skeleton": [{"name": n, "loc": [x, y], "parent": p} for n, x, y, p in joints]}
+    (tmp_path / "char_cfg.yaml").write_text(yaml.safe_dump(doc))
+    res = import_animated_drawings(tmp_path)
+    assert {"l_wrist", "r_wrist", "l_ankle", "r_ankle"} <= set(res.sequence.markers)
+    assert any("1 more limbs left out (they end at tail_tip)" in n for n in res.notes)
 
 
 def test_animated_drawings_malformed_yaml(tmp_path):

@@ -304,6 +304,12 @@ class CompositeSettings:
     dark_threshold: float = 0.1
     tie_px: float = 1.0
     background_tolerance: float = 8.0 / 255.0
+    #: The paper under a line drawing: the median colour of a border strip this fraction of the image's
+    #: smaller side wide, taken as paper when every channel is at least ``paper_min`` and its darkest
+    #: channel's median absolute deviation is at most ``paper_max_spread`` (an even sheet).
+    paper_border: float = 0.02
+    paper_min: float = 0.5
+    paper_max_spread: float = 0.06
 
 
 COMPOSITE_SETTINGS = CompositeSettings()

@@ -60,8 +60,9 @@ def depth_test(alpha: np.ndarray, eta_h: np.ndarray, depth_h: np.ndarray, depth_
 
 
 def final_image(colour_h: np.ndarray, alpha_new: np.ndarray, drawing_over_white: np.ndarray,
-                    behind: np.ndarray, colour_r: np.ndarray, alpha_r: np.ndarray) -> np.ndarray:
-    """The final image ``I = α_new Υʰ + (1 − α_new)(aʳ Υʳ + (1 − aʳ) B)``.
+                    behind: np.ndarray, colour_r: np.ndarray, alpha_r: np.ndarray,
+                    paper: np.ndarray | None = None) -> np.ndarray:
+    """The final image ``I = P (α_new Υʰ + (1 − α_new)(aʳ Υʳ + (1 − aʳ) B))``, P the paper's colour.
 
     Parameters
     ----------
@@ -71,6 +72,8 @@ def final_image(colour_h: np.ndarray, alpha_new: np.ndarray, drawing_over_white:
     behind : (H, W) bool, from :func:`depth_test`: there B is the drawing, elsewhere white paper.
     colour_r : (H, W, 3) float32, Υʳ (straight).
     alpha_r : (H, W) float32, aʳ: the render's alpha (0 where a proxy holds the element out).
+    paper : (3,) or (H, W, 3) float32, optional — P, the paper's colour the drawing's layers are in units of
+        (:attr:`DrawingLayer.paper`); default white.
 
     Returns
     -------
@@ -80,7 +83,10 @@ def final_image(colour_h: np.ndarray, alpha_new: np.ndarray, drawing_over_white:
     B = np.where(np.asarray(behind, bool)[..., None], drawing_over_white, np.float32(1))
     C = a_r * colour_r + (np.float32(1) - a_r) * B
     a = np.asarray(alpha_new, np.float32)[..., None]
-    return np.clip(a * colour_h + (np.float32(1) - a) * C, 0.0, 1.0).astype(np.float32)
+    out = a * colour_h + (np.float32(1) - a) * C
+    if paper is not None:
+        out = out * np.asarray(paper, np.float32)
+    return np.clip(out, 0.0, 1.0).astype(np.float32)
 
 
 def to_uint8(image: np.ndarray) -> np.ndarray:
@@ -133,7 +139,7 @@ def composite(
     half_widths : (L, 2) float, pixels — the limb windows (:func:`~celproxy.compositing.depth.limb_half_widths`).
     depth_scale : metres → the renderer's depth units (1 for metres).
     """
-    layer = drawing_layer(image)
+    layer = drawing_layer(image, settings)
     H, W = layer.alpha.shape
     b = as_float_image(beauty)
     if b.shape[:2] != (H, W) or b.shape[2] != 4:
@@ -146,5 +152,5 @@ def composite(
                        settings=settings)
     scaled = dd.depth * np.float32(depth_scale) if depth_scale != 1 else dd.depth
     alpha_new, behind = depth_test(layer.alpha, dd.eta, scaled, depth_r, eta_r_f)
-    out = final_image(layer.colour, alpha_new, layer.over_white, behind, b[..., :3], b[..., 3])
+    out = final_image(layer.colour, alpha_new, layer.over_white, behind, b[..., :3], b[..., 3], layer.paper)
     return FrameComposite(to_uint8(out), dd, alpha_new, behind)

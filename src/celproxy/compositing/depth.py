@@ -7,10 +7,14 @@ float in [0, 1]. Pixel ``(row i, column j)`` has its centre at ``x = j, y = i`` 
 top-left, x right, y down). Depths are camera-space z, metres, ``inf`` where the drawing has no depth.
 
 The drawing as an ink layer over white paper
-    An image with its own alpha channel is that layer: Υʰ its colour, α its alpha. Line art (no alpha)
+    An image with its own alpha channel is that layer: Υʰ its colour, α its alpha. Line art (no alpha,
+    or an alpha channel that is opaque everywhere, as a scan or photo saved as RGBA)
     is ink on white paper: α = (255 − gray)/255 with gray the pixel's *darkest* channel (for a gray
     image: its value, the paper's formula), and Υʰ the ink's colour, ``(D − (1 − α)) / α``, so that Υʰ
-    over white, ``α Υʰ + (1 − α)``, is the drawing D exactly (black for gray drawings).
+    over white, ``α Υʰ + (1 − α)``, is the drawing D exactly (black for gray drawings). A drawing
+    photographed on gray or tinted paper is first divided by the paper's colour (:func:`paper_colour`),
+    so that the paper is not taken for ink, and the final image is multiplied by it again: where
+    nothing is added the output is still D exactly, and an added element is lit like the paper.
 
 The figure's pixels, ηʰ
     From a segmentation image when the frame has one (:func:`figure_from_segmentation`), otherwise the
@@ -38,7 +42,7 @@ import numpy as np
 from ..config import COMPOSITE_SETTINGS, CompositeSettings
 
 __all__ = ["CompositeSettings", "COMPOSITE_SETTINGS", "DrawingLayer", "DrawingDepth", "as_float_image",
-           "drawing_layer", "figure_from_segmentation", "limb_half_widths", "drawing_depth"]
+           "drawing_layer", "paper_colour", "figure_from_segmentation", "limb_half_widths", "drawing_depth"]
 
 
 
@@ -49,14 +53,19 @@ class DrawingLayer:
 
     colour : (H, W, 3) float32 in [0, 1], Υʰ (straight, not premultiplied).
     alpha : (H, W) float32 in [0, 1], α.
-    over_white : (H, W, 3) float32 in [0, 1], Υʰ over white: the drawing as it is seen.
+    over_white : (H, W, 3) float32 in [0, 1], Υʰ over white: the drawing as it is seen, divided by ``paper``.
     has_alpha : True when α is the image's own alpha channel, False for line art.
+    paper : (3,) or (H, W, 3) float32 in (0, 1], the paper's colour: the three layers above are in units
+        of it (the drawing divided by it, so that paper is white), and the final image is multiplied by
+        it again. White, (3,) ones, with an alpha channel or when the border is not a bright, even
+        sheet; else per pixel, the sheet's colour (:func:`paper_colour`) or the drawing where brighter.
     """
 
     colour: np.ndarray
     alpha: np.ndarray
     over_white: np.ndarray
     has_alpha: bool
+    paper: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,7 +101,7 @@ def as_float_image(image: np.ndarray) -> np.ndarray:
     return np.clip(a.astype(np.float32), 0.0, 1.0)
 
 
-def drawing_layer(image: np.ndarray) -> DrawingLayer:
+def drawing_layer(image: np.ndarray, settings: CompositeSettings = COMPOSITE_SETTINGS) -> DrawingLayer:
     """The drawing's colour Υʰ and alpha α (see the module's docstring).
 
     Parameters
@@ -102,18 +111,51 @@ def drawing_layer(image: np.ndarray) -> DrawingLayer:
     """
     a = as_float_image(image)
     C = a.shape[2]
+    if C in (2, 4) and bool((a[..., C - 1] >= 1).all()):
+        # An alpha channel that is opaque everywhere (a scan or photo saved as RGBA) says nothing about
+        # the layer: the drawing is then its colour channels over paper, as line art.
+        a, C = a[..., :C - 1], C - 1
+    white = np.ones(3, np.float32)
     if C in (2, 4):
         rgb = a[..., :C - 1]
         rgb = np.repeat(rgb, 3, axis=2) if C == 2 else rgb
         alpha = np.ascontiguousarray(a[..., C - 1])
         over = alpha[..., None] * rgb + (np.float32(1) - alpha[..., None])
-        return DrawingLayer(np.ascontiguousarray(rgb), alpha, over.astype(np.float32), True)
+        return DrawingLayer(np.ascontiguousarray(rgb), alpha, over.astype(np.float32), True, white)
     rgb = np.repeat(a, 3, axis=2) if C == 1 else a
+    sheet = paper_colour(rgb, settings)
+    paper = white
+    if (sheet < 1).any():
+        # Where the sheet is brighter than its border's median, that pixel's paper is brighter too:
+        # the output (the layer times the paper) is then still the drawing exactly.
+        paper = np.maximum(rgb, sheet).astype(np.float32)
+        rgb = (rgb / paper).astype(np.float32)
     alpha = np.float32(1) - rgb.min(axis=2)
     with np.errstate(divide="ignore", invalid="ignore"):
         ink = (rgb - (np.float32(1) - alpha[..., None])) / alpha[..., None]
     ink = np.where(alpha[..., None] > 0, np.clip(ink, 0.0, 1.0), np.float32(0)).astype(np.float32)
-    return DrawingLayer(ink, alpha.astype(np.float32), np.ascontiguousarray(rgb, dtype=np.float32), False)
+    return DrawingLayer(ink, alpha.astype(np.float32), np.ascontiguousarray(rgb, dtype=np.float32), False, paper)
+
+
+def paper_colour(rgb: np.ndarray, settings: CompositeSettings = COMPOSITE_SETTINGS) -> np.ndarray:
+    """(3,) float32: the colour of the paper a line drawing is on (a photo's gray or cream paper).
+
+    The median of the image's border strip (``settings.paper_border`` of its smaller side wide), when
+    that strip is paper: every channel's median at least ``settings.paper_min``, and the median
+    absolute deviation of its darkest channel at most ``settings.paper_max_spread``. Otherwise white.
+
+    rgb : (H, W, 3) float32 in [0, 1].
+    """
+    h, w = rgb.shape[:2]
+    b = max(1, int(round(settings.paper_border * min(h, w))))
+    strip = np.concatenate([rgb[:b].reshape(-1, 3), rgb[-b:].reshape(-1, 3),
+                            rgb[:, :b].reshape(-1, 3), rgb[:, -b:].reshape(-1, 3)])
+    med = np.median(strip, axis=0).astype(np.float32)
+    darkest = strip.min(axis=1)
+    spread = float(np.median(np.abs(darkest - np.median(darkest))))
+    if (med < settings.paper_min).any() or spread > settings.paper_max_spread:
+        return np.ones(3, np.float32)
+    return np.minimum(med, np.float32(1))
 
 
 def figure_from_segmentation(segmentation: np.ndarray, settings: CompositeSettings = COMPOSITE_SETTINGS) -> np.ndarray:

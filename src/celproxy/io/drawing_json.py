@@ -192,11 +192,12 @@ def drawing_files(path: str | os.PathLike, seq: DrawnSequence) -> list[Path]:
 
 def check_drawing_output(path: str | os.PathLike, *, inputs=(), force: bool = False) -> None:
     """Refuse to write a drawing over an input of the command, a folder, or a file that is not a
-    celproxy drawing (unless ``force``): a drawing file is replaced only when celproxy wrote it."""
+    celproxy drawing (unless ``force``): a drawing file is replaced only when celproxy wrote it. It may
+    lie in an input's folder (beside its images)."""
     from .outdir import check_not_input
 
     path = Path(path)
-    check_not_input(path, inputs)
+    check_not_input(path, inputs, inside_ok=True)
     if path.is_dir():
         raise InputError("is a folder; the output is a drawing file (e.g. drawing.json)", source=str(path))
     if path.exists() and not force:

@@ -96,8 +96,12 @@ def _is_within(a: Path, b: Path) -> bool:
     return a == b or b in a.parents
 
 
-def check_not_input(path: str | os.PathLike, inputs: Iterable[str | os.PathLike | None]) -> None:
+def check_not_input(path: str | os.PathLike, inputs: Iterable[str | os.PathLike | None], *,
+                    inside_ok: bool = False) -> None:
     """Refuse an output folder that is, contains or lies inside one of ``inputs``.
+
+    ``inside_ok``: the output is one file, which may lie inside an input folder (a drawing written
+    beside its images); it is still refused where it is, or holds, an input.
 
     Raises
     ------
@@ -112,7 +116,7 @@ def check_not_input(path: str | os.PathLike, inputs: Iterable[str | os.PathLike 
         if _is_within(p, out):
             raise InputError(f"the output is, or holds, an input of this command ({inp}); choose another "
                              "output", source=str(path))
-        if _is_within(out, p) and p.is_dir():
+        if not inside_ok and _is_within(out, p) and p.is_dir():
             raise InputError(f"the output lies inside an input folder of this command ({inp}); choose "
                              "another output", source=str(path))
 

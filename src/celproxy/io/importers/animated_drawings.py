@@ -5,8 +5,10 @@ Read: the YAML that AnimatedDrawings writes beside a character's ``texture.png``
 with pixel locations (origin top-left). The standard 16 joints are root, hip, torso, neck and
 left/right shoulder, elbow, hand, hip, knee, foot; ``left``/``right`` are the character's own. One
 drawing = one frame. hip → pelvis (root is the same point and is skipped); torso (at shoulder
-height) → chest; hand → wrist; foot → ankle. There is no head joint. Other joints (char5's numbered
-arms, char6's four legs) are reported as unmapped.
+height) → chest; hand → wrist; foot → ankle. There is no head joint. Other single joints are reported
+as unmapped; a character with whole limbs that no marker names (char5's six numbered arms, char6's
+four legs) is refused, naming them: celproxy's markers are a humanoid's two arms and two legs, and
+which two of six arms are "the" arms is the artist's choice (rename them in a copy of the file).
 """
 
 from __future__ import annotations
@@ -35,6 +37,9 @@ JOINTS: dict[str, str] = {
 }
 
 DEFAULT_FPS = 24.0
+#: The markers at the ends of a humanoid's two arms and two legs: without one of them, limbs no
+#: marker names mean a different body plan.
+HUMANOID_ENDS = ("l_wrist", "r_wrist", "l_ankle", "r_ankle")
 
 
 def _load(path: Path) -> dict:
@@ -52,6 +57,29 @@ def _load(path: Path) -> dict:
         raise InputError("expected a mapping with a non-empty 'skeleton' list of {name, loc, parent}",
                          source=source, field="skeleton")
     return doc
+
+
+def _parents(doc: dict) -> dict[str, str | None]:
+    """Joint name → its parent's name (None at the root), as the YAML gives them."""
+    return {j["name"]: (j.get("parent") if isinstance(j.get("parent"), str) else None) for j in doc["skeleton"]}
+
+
+def _unnamed_limbs(parents: dict[str, str | None], named: set[str]) -> list[tuple[str, str | None, int]]:
+    """The limbs no marker names: for each leaf joint whose chain up to the first named joint has two or
+    more joints, none of them named, ``(leaf, that named joint or None, chain length)``."""
+    has_child = {p for p in parents.values() if p is not None}
+    out = []
+    for leaf in parents:
+        if leaf in has_child or leaf in named:
+            continue
+        chain, j, seen = [leaf], parents[leaf], {leaf}
+        while j is not None and j not in named and j in parents and j not in seen:
+            chain.append(j)
+            seen.add(j)
+            j = parents[j]
+        if len(chain) >= 2:
+            out.append((leaf, j if j in named else None, len(chain)))
+    return out
 
 
 def _joints(doc: dict, source: str) -> tuple[list[str], np.ndarray]:
@@ -120,6 +148,16 @@ def import_animated_drawings(
     columns, unmapped, clash_notes = assign_markers(names, table_lookup(table))
     if root_is_hip:
         unmapped.remove("root")
+    limbs = _unnamed_limbs(_parents(doc), {n for n in names if n not in unmapped})
+    missing = sorted(set(HUMANOID_ENDS) - set(columns))
+    if limbs and missing:
+        where = ", ".join(f"{leaf}" + (f" (on {anchor})" if anchor else "") for leaf, anchor, _ in limbs)
+        raise InputError(f"no {', '.join(missing)}, and {len(limbs)} limbs that no celproxy marker names end at "
+                         f"{where}: celproxy's markers are a humanoid's two arms and two legs; in a copy of this "
+                         "file name the two arms and two legs to use left_/right_shoulder, elbow, hand and hip, "
+                         "knee, foot (the other limbs are then left out)", source=source, frame=0, field="skeleton")
+    if limbs:
+        notes.append(f"{len(limbs)} more limbs left out (they end at {', '.join(leaf for leaf, _, _ in limbs)})")
     texture, mask = path.parent / "texture.png", path.parent / "mask.png"
     image = absolute(texture) if texture.is_file() else None
     segmentation = absolute(mask) if mask.is_file() else None
