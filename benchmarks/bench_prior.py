@@ -10,13 +10,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-
 from celproxy.camera.estimate import estimate_camera
 from celproxy.core.camera import view_rotation
+from celproxy.evaluate.speed import best_of, numpy_dtw  # the baselines, shared with celproxy evaluate
 from celproxy.io.mocap import read_clip
 from celproxy.pipeline import align_prior, sample_prior
 from celproxy.prior.timewarp import PRIOR_OVERSAMPLING, fill_gaps, normalised_pose, resample, time_warp
-from celproxy.evaluate.speed import best_of, numpy_dtw  # the baselines, shared with celproxy evaluate
 from celproxy.synth import SynthOptions, make_scene
 
 MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"

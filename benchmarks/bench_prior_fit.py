@@ -53,12 +53,12 @@ def speed(repeats: int = 3) -> None:
     """A 48-frame drawing, the known camera and the estimated one: this celproxy, its fit before issue 13 and
     the independent reference, on the same inputs, in this run; and the wall time of the command."""
     sys.path.insert(0, str(HERE))
+    from legacy_prior.pipeline import align_prior as legacy_align
+    from reference_prior_fit import reference_fit
     from threadpoolctl import threadpool_limits
 
     from celproxy.io.mocap import read_clip
     from celproxy.pipeline import align_prior, solve_proxy
-    from legacy_prior.pipeline import align_prior as legacy_align
-    from reference_prior_fit import reference_fit
 
     truth, prior_path, view = "cmu-cc/cmu_07_03_walk.bvh", "cmu-cc/cmu_06_01_walk.bvh", 90.0
     scene = draw_truth(str(DATA_DIR), truth, view)

@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+from celproxy.evaluate.speed import best_of
 from celproxy.io.library import load_library
 from celproxy.io.mocap import read_clip
 from celproxy.prior.search import SEARCH_BAND, SEARCH_SCALES, search_library, search_views
-from celproxy.evaluate.speed import best_of
 from celproxy.synth import SynthOptions, make_scene
 
 MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"

@@ -15,10 +15,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
+from celproxy.commands.demo import SAMPLE_SYNTH  # noqa: E402
 from celproxy.io.bvh import write_bvh  # noqa: E402
 from celproxy.io.mocap import read_clip  # noqa: E402
 from celproxy.io.synth_files import write_scene  # noqa: E402
-from celproxy.demo import SAMPLE_SYNTH  # noqa: E402
 from celproxy.synth import make_scene  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data" / "mocap"

@@ -26,7 +26,7 @@ def data_dir() -> Path:
 
 @pytest.fixture(scope="session")
 def sample_dir() -> Path:
-    from celproxy.demo import sample_dir
+    from celproxy.commands.demo import sample_dir
 
     return sample_dir()
 

@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-
 from starlette.testclient import TestClient  # needs httpx2 (the test extra)
 
 from celproxy.annotate import create_app

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import MOCAP, all_bvh
 
 from celproxy.core.markers import detect_profile
 from celproxy.errors import InputError
 from celproxy.io.bvh import format_bvh, parse_bvh, read_bvh, write_bvh
 from celproxy.io.mocap import read_clip
-
-from conftest import MOCAP, all_bvh
 
 BVH_FILES = all_bvh()
 pytestmark = pytest.mark.skipif(not BVH_FILES, reason="shared motion capture not found")

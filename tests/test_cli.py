@@ -11,10 +11,9 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from conftest import MOCAP
 
 from celproxy.cli import main
-
-from conftest import MOCAP
 
 
 def run(*args, **kw):

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from celproxy.compositing import COMPOSITE_SETTINGS, composite, drawing_depth, drawing_layer, figure_from_segmentation, \
-    run_composite
+from celproxy.commands.composite import run_composite
+from celproxy.compositing import COMPOSITE_SETTINGS, composite, drawing_depth, drawing_layer, figure_from_segmentation
 from celproxy.compositing.blend import depth_test, to_uint8
 from celproxy.core.camera import Camera
 from celproxy.core.drawing import DrawnSequence
@@ -371,7 +371,7 @@ def test_wrong_render_size(tmp_path):
 def test_renders_at_a_fraction_of_the_size_are_upscaled(tmp_path):
     """simulate --resolution 50: half-size passes are brought to the drawing's size; away from the
     element's edges the composite equals the full-size one."""
-    from celproxy.compositing.run import is_uniform_downscale, upscale_passes
+    from celproxy.compositing.frames import is_uniform_downscale, upscale_passes
 
     assert is_uniform_downscale((32, 24), (64, 48)) and is_uniform_downscale((51, 38), (512, 384))
     assert not is_uniform_downscale((40, 24), (64, 48)) and not is_uniform_downscale((128, 96), (64, 48))

@@ -7,10 +7,9 @@ import struct
 
 import numpy as np
 import pytest
+from conftest import DATA
 
 from celproxy.errors import InputError
-
-from conftest import DATA
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 SECTIONS = (

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import _validator_missing, run_gltf_validator
 
 if not os.environ.get("CI"):  # CI installs the exporters' dependencies: a missing one fails there
@@ -22,7 +21,6 @@ from celproxy.io import meshes  # noqa: E402
 from celproxy.io.gltf import write_proxy_glb  # noqa: E402
 from celproxy.io.usd import write_proxy_usda  # noqa: E402
 from celproxy.proxies.model import Proxy, Sphere, Volume  # noqa: E402
-
 
 F = 5
 FPS = 24.0

@@ -47,7 +47,7 @@ def test_drawing_round_trip(tmp_path):
     with allow_outside_images():
         back = read_drawing(out)
     np.testing.assert_allclose(back.points, seq.points)
-    assert back.images[0] == str((tmp_path / "sub" / "../frames/0001.png"))
+    assert back.images[0] == str(tmp_path / "sub" / "../frames/0001.png")
     assert json.loads(out.read_text())["frames"][0]["image"] == "../frames/0001.png"
 
 

@@ -7,17 +7,17 @@ import json
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from conftest import MOCAP
 
 from celproxy.camera.estimate import estimate_camera
 from celproxy.cli import main
-from celproxy.errors import EstimationError
+from celproxy.core.view import facing_yaw
+from celproxy.errors import EstimationError, InputError
 from celproxy.pipeline import align_prior
 from celproxy.prior.register import register_prior
 from celproxy.prior.timewarp import time_warp
 from celproxy.prior.view import search_view
-from celproxy.synth import SynthOptions, facing_yaw, make_scene
-
-from conftest import MOCAP
+from celproxy.synth import SynthOptions, make_scene
 
 pytestmark = pytest.mark.skipif(not MOCAP.exists(), reason="shared motion capture not found")
 
@@ -153,10 +153,17 @@ def test_align_cli(sample_dir, tmp_path):
 
 
 def test_weights_are_overridable(sample_dir, tmp_path):
-    from celproxy.tasks import parse_weights
+    from celproxy.commands.options import parse_weights
 
-    cam, reg = parse_weights(["smoothness=0.01", "window=2", "slide_smoothness=50"])
-    assert cam.smoothness == 0.01 and cam.window == 2 and reg.slide_smoothness == 50 and cam.reprojection == 1.0
+    st = parse_weights(["camera.smoothness=0.01", "window=2", "registration.slide_smoothness=50", "skeleton.pca_dims=none",
+                        "warp.allow_hold=true", "scale_bounds=0.8,1.2"])
+    assert st.camera.smoothness == 0.01 and st.camera.window == 2 and st.registration.slide_smoothness == 50
+    assert st.camera.reprojection == 1.0 and st.skeleton.pca_dims is None and st.warp.allow_hold is True
+    assert st.registration.scale_bounds == (0.8, 1.2)
+    with pytest.raises(InputError, match="'smoothness' is in camera, points"):
+        parse_weights(["smoothness=1"])  # in two sections: the section must be named
+    with pytest.raises(InputError, match="scan: step must be"):
+        parse_weights(["scan.step=-1"])  # the section's own check, named
     r = CliRunner().invoke(main, ["align", str(sample_dir / "drawing.json"), "--prior", str(sample_dir / "prior_walk_06_01.bvh"),
                                   "-o", str(tmp_path / "w"), "--weight", "omega=3"])
-    assert r.exit_code == 2 and "expected NAME=VALUE with NAME one of reprojection" in r.output
+    assert r.exit_code == 2 and "expected SECTION.NAME=VALUE with SECTION.NAME one of camera.reprojection" in r.output

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import MOCAP
 from scipy.optimize._numdiff import approx_derivative
 
 from celproxy.config import REGISTRATION_WEIGHTS, WarpSettings
@@ -17,12 +18,10 @@ from celproxy.core.motion import mirror_motion, mirror_pairs
 from celproxy.io.mocap import read_clip
 from celproxy.pipeline import align_prior, solve_proxy
 from celproxy.prior import register as reg_mod
-from celproxy.prior.register import floor_shift, register_prior
+from celproxy.prior.register import floor_shift
 from celproxy.prior.timewarp import sample_prior, time_warp, warp_path
 from celproxy.prior.view import reflect_prior
 from celproxy.synth import SynthOptions, make_scene
-
-from conftest import MOCAP
 
 
 @pytest.fixture(scope="module")
@@ -213,9 +212,9 @@ def test_a_drawing_without_pelvis_and_neck_gets_them_derived_and_a_skeleton(samp
     between the shoulders, and level 3 and the report work."""
     import json
 
+    from celproxy.commands.solve import run_solve
     from celproxy.core.drawing import with_derived_markers
     from celproxy.io.drawing_json import read_drawing, write_drawing
-    from celproxy.tasks import run_solve
 
     full = read_drawing(sample_dir / "drawing.json")
     keep = [m for m in full.markers if m not in ("pelvis", "neck", "spine", "chest")]

@@ -352,7 +352,7 @@ def test_disk_full_names_the_file(tmp_path, monkeypatch):
 
 
 def test_a_solve_reports_its_steps(sample_dir, tmp_path):
-    from celproxy.tasks import run_solve
+    from celproxy.commands.solve import run_solve
 
     steps: list[str] = []
     run_solve(sample_dir / "drawing.json", sample_dir / "prior_walk_06_01.bvh", tmp_path / "out", progress=steps.append)

@@ -13,6 +13,7 @@ import re
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from conftest import MOCAP
 
 from celproxy.cli import main
 from celproxy.core.markers import MARKERS, REQUIRED_MARKERS
@@ -20,8 +21,6 @@ from celproxy.core.rigs import match_rig, parse_joint_name, rest_positions
 from celproxy.errors import InputError
 from celproxy.io.bvh import parse_bvh
 from celproxy.io.mocap import read_clip
-
-from conftest import MOCAP
 
 SRC = MOCAP / "cmu-cgspeed" / "cmu_12_01_walk.bvh"
 needs_data = pytest.mark.skipif(not SRC.exists(), reason="shared motion capture not found")

@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import DATA, MOCAP
 
 from celproxy.core.drawing import DrawnSequence
+from celproxy.core.view import facing_track, facing_yaw
 from celproxy.errors import InputError
 from celproxy.io import library as library_module
 from celproxy.io import mocap as mocap_module
@@ -33,8 +33,8 @@ from celproxy.io.drawing_json import read_drawing
 from celproxy.io.library import INDEX_DIRNAME, default_cache_dir, find_bvh, load_library
 from celproxy.io.mocap import read_clip
 from celproxy.prior import search as search_module
-from celproxy.prior.search import PriorMatch, facing_track, search_library
-from celproxy.synth import SynthOptions, facing_yaw, make_scene
+from celproxy.prior.search import PriorMatch, search_library
+from celproxy.synth import SynthOptions, make_scene
 
 SAMPLE = Path(__file__).resolve().parents[1] / "src" / "celproxy" / "data" / "sample"
 needs_mocap = pytest.mark.skipif(not MOCAP.exists(), reason="shared motion capture not found")
@@ -332,7 +332,7 @@ def test_find_prior_and_solve_from_a_library_cli(tmp_path):
     from click.testing import CliRunner
 
     from celproxy.cli import main
-    from celproxy.demo import sample_dir
+    from celproxy.commands.demo import sample_dir
 
     lib = tmp_path / "lib"
     lib.mkdir()

@@ -14,17 +14,15 @@ from __future__ import annotations
 
 import json
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from conftest import DATA
 from PIL import Image
+from test_simulate import need_blender
 
 from celproxy.cli import main
-
-from conftest import DATA
-from test_simulate import need_blender
 
 DRAWN = DATA / "drawn"
 PRIOR = DATA / "mocap" / "cmu-cc" / "cmu_07_03_walk.bvh"

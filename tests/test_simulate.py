@@ -18,11 +18,12 @@ from PIL import Image
 
 from celproxy.blender import blender_available
 from celproxy.blender.convert import blender_camera, from_blender, limb_frames, to_blender
+from celproxy.blender.passes import linear_to_srgb, passes_from_raw
 from celproxy.blender.recipes import available, load
+from celproxy.commands.simulate import run_simulate
 from celproxy.core.camera import Camera, intrinsics, look_at
 from celproxy.errors import InputError
 from celproxy.proxies.geometry import depth_inside_cylinder
-from celproxy.simulate import linear_to_srgb, passes_from_raw, run_simulate
 
 HERE = Path(__file__).resolve().parent
 
@@ -37,7 +38,7 @@ def need_blender():
 @pytest.fixture(scope="module")
 def solved(tmp_path_factory, sample_dir):
     """The bundled sample solved (levels 1 and 2) with the camera estimated per frame: a moving camera."""
-    from celproxy.tasks import run_solve
+    from celproxy.commands.solve import run_solve
 
     out = tmp_path_factory.mktemp("solve") / "solve"
     run_solve(sample_dir / "drawing.json", sample_dir / "prior_walk_06_01.bvh", out, levels=("points", "volumes"))
@@ -333,7 +334,7 @@ def test_composite_of_the_skirt_keeps_the_depth_order(skirt_sim, proxy, sample_d
     skirt in front of the limb they belong to, and the composite is the drawing wherever nothing was
     rendered. (Lines in front of an element are checked pixel-exact in test_composite.py; in this walk
     the near arm hangs inside the skirt's flare, so few lines are clearly in front.)"""
-    from celproxy.compositing import run_composite
+    from celproxy.commands.composite import run_composite
     from celproxy.io.drawing_json import read_drawing
     from celproxy.io.exr import read_depth_exr
 

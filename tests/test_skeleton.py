@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from conftest import MOCAP
 
 from celproxy.cli import main
 from celproxy.core.markers import LOWER_BODY, UPPER_BODY
@@ -14,8 +15,6 @@ from celproxy.io.mocap import read_clip
 from celproxy.pipeline import align_prior, solve_proxy
 from celproxy.proxies.skeleton import pca_subspace
 from celproxy.synth import SynthOptions, make_scene
-
-from conftest import MOCAP
 
 pytestmark = pytest.mark.skipif(not MOCAP.exists(), reason="shared motion capture not found")
 

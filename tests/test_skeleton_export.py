@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import run_gltf_validator
 
 if not os.environ.get("CI"):  # CI installs the exporters' dependencies: a missing one fails there

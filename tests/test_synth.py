@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from celproxy.core.markers import LIMBS
+from celproxy.core.view import facing_yaw
 from celproxy.io.mocap import read_clip
-from celproxy.synth import LIMB_RADII, SynthOptions, facing_yaw, make_scene
+from celproxy.synth import LIMB_RADII, SynthOptions, make_scene
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from .errors import InputError
 
 __all__ = ["REFINE_SPANS", "REFINE_STEPS", "DEGENERATE_WARP", "SEARCH_AZIMUTHS", "SEARCH_ELEVATIONS", "SEARCH_BAND", "SEARCH_MIN_BAND", "SEARCH_SCALES",
-           "SEARCH_MAX_RATE", "SEARCH_MIN_MARKERS", "REFINE_EXTRA", "REFINE_AZIMUTHS", "REFINE_ELEVATIONS",
+           "SEARCH_MAX_RATE", "REFINE_EXTRA", "REFINE_AZIMUTHS", "REFINE_ELEVATIONS",
            "REFINE_MARGIN", "REFINE_SHIFT", "SEGMENT_OVERLAP", "LB_CELLS", "SkeletonWeights", "SKELETON_WEIGHTS", "Tolerances", "TOL", "ScanSettings", "SCAN_SETTINGS", "PointWeights", "POINT_WEIGHTS", "DEFAULT_LIMB_RADII", "CameraWeights", "RegistrationWeights", "CAMERA_WEIGHTS", "REGISTRATION_WEIGHTS",
            "DEFAULT_FOCAL_FACTOR", "OutputRules", "OUTPUT_RULES", "WarpSettings", "WARP_SETTINGS", "PLAUSIBLE_DEPTH_RATIO", "JsonLimits", "JSON_LIMITS", "InputLimits", "INPUT_LIMITS"]
 
@@ -21,6 +21,10 @@ PLAUSIBLE_DEPTH_RATIO: float = 2.0
 
 #: Default focal length as a multiple of the image width: a 50 mm lens on a 36 mm-wide frame.
 DEFAULT_FOCAL_FACTOR: float = 1.4
+
+#: Drawn markers a frame (with its window) needs, not all on one line, for a camera to be estimated or
+#: the prior registered under a known one; and a drawing shares with its prior for the fit to start.
+MIN_MARKERS: int = 4
 
 
 @dataclass(frozen=True)
@@ -42,17 +46,26 @@ TOL = Tolerances()
 
 @dataclass(frozen=True)
 class CameraWeights:
-    """Weights of the camera estimation (paper §3.3; METHOD.md step 3), the paper's values by default.
+    """Weights of the camera estimation (paper §3.3; METHOD.md step 3).
 
     Each term enters the least squares as weight × residual: reprojection in pixels, the ground term
     in metres (the camera centre's height below ``mu``; zero above it), roll in degrees, and the frame
-    to frame change of (yaw, pitch, roll) in degrees and of the centre in metres.
+    to frame change of (yaw, pitch, roll) in degrees and of the centre in metres. So ``ground`` and
+    ``smoothness`` are pixels per metre (and per degree): what a metre below ``mu``, or a degree or a
+    metre of change between two frames, costs against the prior's reprojection.
+
+    The paper's 0.0005 for ω₂ and ω₄ are for its own units; in pixels they leave every frame's camera
+    free: on the shared matrix (docs/evaluation.md §7, camera estimated) the cameras then jumped up to
+    16 m between frames (second difference) and went 1.7 m under the floor, and on Watercolor-Man the
+    renders of two frames came out empty (the floor hid the scene). 20 and 20 keep the camera steady
+    (second difference at most 0.7 m, the lowest camera 5 cm below the floor, held-out clips) at a
+    cost of 2 cm in the prior's mean depth error (0.553 → 0.574 m).
     """
 
     reprojection: float = 1.0  # ω₁
-    ground: float = 0.0005  # ω₂
+    ground: float = 20.0  # ω₂
     roll: float = 0.0005  # ω₃
-    smoothness: float = 0.0005  # ω₄
+    smoothness: float = 20.0  # ω₄
     mu: float = 1.0  # µ, metres: the height the camera should keep above the ground
     window: int = 1  # K/2: frames on each side of frame i in its reprojection window
     #: Weight of the window's other frames relative to frame i (a camera that tracks the character
@@ -233,8 +246,6 @@ SEARCH_MIN_BAND: int = 2
 SEARCH_SCALES: tuple[float, ...] = (0.8, 1.0, 1.25)
 #: The search runs at the drawing's frame rate, but at most this many samples per second.
 SEARCH_MAX_RATE: float = 30.0
-#: A clip is searched when it has at least this many of the drawing's (feature) markers.
-SEARCH_MIN_MARKERS: int = 4
 #: The coarse search keeps this many distinct clips beyond ``top`` for the refinement to re-rank.
 REFINE_EXTRA: int = 3
 #: Refinement offsets around the coarse view, degrees.
@@ -411,4 +422,39 @@ class RigMatching:
 
 RIG_MATCHING = RigMatching()
 
-__all__ += ["RigMatching", "RIG_MATCHING"]
+
+# ----------------------------------------------------------------------------------------------
+# The commands' defaults (the CLI's options and their help are generated from these)
+
+@dataclass(frozen=True)
+class CommandDefaults:
+    """What a command does when an option is not given (``synth``'s are :class:`celproxy.synth.SynthOptions`'s)."""
+
+    #: ``simulate --samples``: Cycles samples per pixel, a clean preview of cloth on 2 CPU cores.
+    samples: int = 16
+    #: ``simulate --resolution``: render size, percent of the drawing's.
+    resolution: int = 100
+    #: ``find-prior --top``: clips listed.
+    top: int = 5
+    #: ``demo``: what the demo simulates.
+    demo_recipe: str = "skirt"
+
+
+COMMAND_DEFAULTS = CommandDefaults()
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Every weight class a solve uses, by section: what ``--weight SECTION.NAME=VALUE`` reaches."""
+
+    camera: CameraWeights = CAMERA_WEIGHTS
+    registration: RegistrationWeights = REGISTRATION_WEIGHTS
+    warp: WarpSettings = WARP_SETTINGS
+    points: PointWeights = POINT_WEIGHTS
+    scan: ScanSettings = SCAN_SETTINGS
+    skeleton: SkeletonWeights = SKELETON_WEIGHTS
+
+
+SETTINGS = Settings()
+
+__all__ += ["RigMatching", "RIG_MATCHING", "MIN_MARKERS", "CommandDefaults", "COMMAND_DEFAULTS", "Settings", "SETTINGS"]

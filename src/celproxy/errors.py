@@ -6,7 +6,8 @@ line or frame, the field) and what was expected. The CLI prints it as one line a
 
 from __future__ import annotations
 
-__all__ = ["CelproxyError", "InputError", "EstimationError", "Interrupted"]
+__all__ = ["CelproxyError", "InputError", "EstimationError", "Interrupted", "BlenderError", "VideoUnavailable",
+           "OutsideRoot", "describe_error"]
 
 
 class CelproxyError(Exception):
@@ -58,7 +59,7 @@ class InputError(CelproxyError, ValueError):
             parts.append(f"field '{self.field}'")
         return ": ".join(parts)
 
-    def with_context(self, **context) -> "InputError":
+    def with_context(self, **context) -> InputError:
         """A copy with missing context filled in (existing context wins)."""
         kw = dict(source=self.source, line=self.line, frame=self.frame, field=self.field)
         for key, value in context.items():
@@ -90,3 +91,24 @@ class Interrupted(BaseException):
 
         self.signum = int(signum)
         super().__init__(signal.Signals(self.signum).name)
+
+
+class BlenderError(CelproxyError, RuntimeError):
+    """The Blender subprocess failed (its exit status and stderr are in the message)."""
+
+
+class VideoUnavailable(CelproxyError):
+    """The video kind asked for cannot be written here (no ffmpeg); the message says why."""
+
+
+class OutsideRoot(ValueError):
+    """A requested path that would leave the served folder (``..``, absolute, a link out of it)."""
+
+
+def describe_error(exc: BaseException) -> str:
+    """The message of a celproxy error, or of an OS error with the file it concerns (one line's text)."""
+    if isinstance(exc, CelproxyError):
+        return str(exc)
+    files = [f for f in (getattr(exc, "filename", None), getattr(exc, "filename2", None)) if f]
+    what = getattr(exc, "strerror", None) or str(exc)
+    return f"{' -> '.join(map(str, files))}: {what}" if files else f"{type(exc).__name__}: {what}"

@@ -6,15 +6,24 @@ demo call these; nothing here touches files.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Callable
 
 import numpy as np
 
 from .camera.estimate import CameraEstimate, estimate_camera
-from .config import (PLAUSIBLE_DEPTH_RATIO, CAMERA_WEIGHTS, DEGENERATE_WARP, POINT_WEIGHTS, REFINE_SPANS, REFINE_STEPS,
-                     REGISTRATION_WEIGHTS, SKELETON_WEIGHTS, CameraWeights, PointWeights, RegistrationWeights,
-                     SkeletonWeights)
+from .config import (
+    DEGENERATE_WARP,
+    MIN_MARKERS,
+    PLAUSIBLE_DEPTH_RATIO,
+    REFINE_SPANS,
+    REFINE_STEPS,
+    SETTINGS,
+    SKELETON_WEIGHTS,
+    ScanSettings,
+    Settings,
+    SkeletonWeights,
+)
 from .core.camera import Camera, view_rotation
 from .core.drawing import DrawnSequence
 from .core.markers import LIMBS, ResolvedProfile, mirror_name
@@ -28,11 +37,18 @@ from .prior.view import ViewEstimate, reflect_prior, search_view
 from .proxies.model import Proxy
 from .proxies.points import solve_attachment_points
 from .proxies.scan import scan_limbs
-from .proxies.skeleton import (SkeletonResult, bone_lengths, markers_to_motion, pca_subspace, place, sample_motion,
-                               solve_skeleton_markers)
+from .proxies.skeleton import (
+    SkeletonResult,
+    bone_lengths,
+    markers_to_motion,
+    pca_subspace,
+    place,
+    sample_motion,
+    solve_skeleton_markers,
+)
 from .proxies.volumes import solve_volumes
 
-__all__ = ["PriorAlignment", "common_markers", "sample_prior", "refine_times", "align_prior", "LEVELS",
+__all__ = ["PriorAlignment", "common_markers", "sample_prior", "perspective_prior", "refine_times", "align_prior", "LEVELS", "check_levels",
            "SolveResult", "solve_proxy", "solve_skeleton"]
 
 
@@ -107,7 +123,7 @@ def refine_times(times: np.ndarray, frame_cost: Callable[[np.ndarray], np.ndarra
     return out
 
 
-def _perspective_prior(markers: np.ndarray, camera: Camera, times: np.ndarray) -> np.ndarray:
+def perspective_prior(markers: np.ndarray, camera: Camera, times: np.ndarray) -> np.ndarray:
     """Every clip frame projected by the camera of the drawn frame nearest it in time. (N, M, 2) px."""
     N = markers.shape[0]
     F = times.shape[0]
@@ -127,8 +143,7 @@ def align_prior(
     camera: Camera | None = None,
     focal: float | None = None,
     band: int | None = None,
-    camera_weights: CameraWeights = CAMERA_WEIGHTS,
-    registration_weights: RegistrationWeights = REGISTRATION_WEIGHTS,
+    settings: Settings = SETTINGS,
 ) -> PriorAlignment:
     """Fit a motion-capture prior to a drawn sequence.
 
@@ -142,15 +157,17 @@ def align_prior(
     camera : a known camera (then the prior is registered under it instead of estimating a camera)
     focal : pixels, for camera estimation
     band : Sakoe-Chiba band of the time warp, drawn frames
+    settings : the weights; this step uses its ``camera``, ``registration`` and ``warp`` sections
     """
+    camera_weights, registration_weights, warp_settings = settings.camera, settings.registration, settings.warp
     dcols, pcols, names = common_markers(drawing, prior_names)
     notes = []
     missing = [m for m in drawing.markers if m not in names]
     if missing:
         notes.append(f"the prior has no {', '.join(missing)}: left out")
-    if len(names) < 4:
-        raise InputError(f"the drawing and the prior share only {len(names)} markers ({', '.join(names)}); need 4 or more",
-                         field="markers")
+    if len(names) < MIN_MARKERS:
+        raise InputError(f"the drawing and the prior share only {len(names)} markers ({', '.join(names)}); need "
+                         f"{MIN_MARKERS} or more", field="markers")
     drawn = drawing.points[:, dcols]
     prior = prior_markers[:, pcols]
     F = drawing.n_frames
@@ -159,12 +176,13 @@ def align_prior(
 
     search = None
     if view is None:
-        search = search_view(drawn, drawing.fps, prior, prior_fps, names, band=band)
+        search = search_view(drawn, drawing.fps, prior, prior_fps, names, band=band, warp_settings=warp_settings)
         view, mirrored = (search.best.azimuth, search.best.elevation), search.best.mirrored
         warp = search.warp
     else:
         mirrored = False
-        warp = time_warp(drawn, drawing.fps, prior @ view_rotation(*view)[:2].T, prior_fps, band=band)
+        warp = time_warp(drawn, drawing.fps, prior @ view_rotation(*view)[:2].T, prior_fps, band=band,
+                         settings=warp_settings)
     captured = prior
     if camera is None and mirrored:
         prior = reflect_prior(captured, names)
@@ -177,9 +195,10 @@ def align_prior(
 
         # estimate; re-time under the perspective cameras; refine the timing with the camera; estimate again
         estimate = fit(times)
-        persp = _perspective_prior(prior, estimate.camera, times)
+        persp = perspective_prior(prior, estimate.camera, times)
         if np.isfinite(persp[:, warp.columns]).all():
-            warp = time_warp(drawn, drawing.fps, persp, prior_fps, band=band, columns=warp.columns)
+            warp = time_warp(drawn, drawing.fps, persp, prior_fps, band=band, columns=warp.columns,
+                             settings=warp_settings)
         else:  # clip frames far from the drawn stretch fall behind the drawn frames' cameras
             notes.append("re-timing under the estimated cameras skipped: part of the clip projects behind them")
         per_frame = replace(camera_weights, window=0)
@@ -192,7 +211,8 @@ def align_prior(
         # both labellings registered; the one that fits the drawing is kept (the view search's 2D
         # match alone cannot tell a walk seen from its left from the mirrored walk seen from its right)
         fit = fit_under_camera(drawn, cam, captured, names, times, prior_fps, drawing.fps,
-                               weights=registration_weights, labellings=(mirrored, not mirrored))
+                               weights=registration_weights, labellings=(mirrored, not mirrored),
+                               warp_settings=warp_settings)
         registration, times = fit.registration, fit.times
         if fit.mirrored:
             prior = reflect_prior(captured, names)
@@ -283,6 +303,13 @@ def depth_check(drawn: np.ndarray, points: np.ndarray, camera: Camera) -> list[s
 LEVELS: tuple[str, ...] = ("points", "volumes", "skeleton")
 
 
+def check_levels(levels: tuple[str, ...]) -> None:
+    """Refuse an empty list of levels or one not in :data:`LEVELS` (InputError, field ``levels``)."""
+    bad = [lv for lv in levels if lv not in LEVELS]
+    if bad or not levels:
+        raise InputError(f"unknown level(s) {', '.join(bad) or '(none)'}; expected {', '.join(LEVELS)}", field="levels")
+
+
 @dataclass(frozen=True, eq=False)
 class SolveResult:
     """proxy : the proxies. alignment : the fitted prior. reprojection_px : (F, M) of the attachment
@@ -304,12 +331,11 @@ def solve_proxy(
     point_markers: tuple[str, ...] | None = None,
     images: list[np.ndarray | None] | None = None,
     masks: list[np.ndarray | None] | None = None,
-    point_weights: PointWeights = POINT_WEIGHTS,
     prior_motion: Motion | None = None,
     prior_profile: ResolvedProfile | None = None,
     prior_markers: np.ndarray | None = None,
     pca_sets: list[np.ndarray] = (),
-    skeleton_weights: SkeletonWeights = SKELETON_WEIGHTS,
+    settings: Settings = SETTINGS,
 ) -> SolveResult:
     """Levels 1 and 2 on a drawing whose prior has been fitted (:func:`align_prior`).
 
@@ -323,10 +349,9 @@ def solve_proxy(
     point_markers : the markers whose attachment points are reported (default: all)
     images, masks : per frame, the drawing (H, W[, 3]) and its figure mask, as arrays, or None —
         for the limb-width scan of level 2
+    settings : the weights; the levels use its ``points``, ``scan`` and ``skeleton`` sections
     """
-    unknown = [lv for lv in levels if lv not in LEVELS]
-    if unknown:
-        raise InputError(f"unknown level(s) {', '.join(unknown)}; expected points, volumes or skeleton", field="levels")
+    check_levels(levels)
     if "skeleton" in levels and (prior_motion is None or prior_profile is None or prior_markers is None):
         raise ValueError("level 3 needs prior_motion, prior_profile and prior_markers")
     names = alignment.markers
@@ -340,7 +365,7 @@ def solve_proxy(
     drawn = drawing.points[:, dcols]
     warnings: list[str] = list(alignment.notes)
     cam = alignment.camera.frames(F)
-    ap = solve_attachment_points(drawn, cam, alignment.prior_points, point_weights)
+    ap = solve_attachment_points(drawn, cam, alignment.prior_points, settings.points)
     err = np.linalg.norm(cam.project(ap.points) - drawn, axis=-1)
     err[np.isnan(drawn[..., 0])] = np.nan
     filled_counts = ap.filled.sum(axis=0)
@@ -349,7 +374,7 @@ def solve_proxy(
             warnings.append(f"{m}: not drawn in {n} frame(s); filled from the prior and smoothness")
     volumes, spheres = (), ()
     if "volumes" in levels:
-        quads = _limb_quads(drawing, names, images, masks, warnings)
+        quads = _limb_quads(drawing, names, images, masks, warnings, settings.scan)
         volumes, spheres = solve_volumes(ap.points, names, cam, quads)
         for v in volumes:
             if all(s == "default" for s in v.source):
@@ -358,7 +383,7 @@ def solve_proxy(
     skeleton = None
     if "skeleton" in levels:
         skeleton = solve_skeleton(alignment, prior_motion, prior_profile, prior_markers, drawing.fps, pca_sets,
-                                  skeleton_weights)
+                                  settings.skeleton)
         if skeleton.subspace.note:
             warnings.append(skeleton.subspace.note)
     points = ap.points.copy()
@@ -410,7 +435,8 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
     return SkeletonResult(motion, fk, solved, sub)
 
 
-def _limb_quads(drawing, names, images, masks, warnings) -> dict[str, tuple[np.ndarray, list[str]]]:
+def _limb_quads(drawing, names, images, masks, warnings,
+                scan: ScanSettings) -> dict[str, tuple[np.ndarray, list[str]]]:
     """Per limb: (F, 4, 2) quadrilaterals from the drawing's boxes, else from the image scan."""
     F = drawing.n_frames
     out: dict[str, tuple[np.ndarray, list[str]]] = {}
@@ -434,7 +460,7 @@ def _limb_quads(drawing, names, images, masks, warnings) -> dict[str, tuple[np.n
             continue
         pts = {m: tuple(drawing.points[i, drawing.markers.index(m)]) for m in names
                if not np.isnan(drawing.points[i, drawing.markers.index(m), 0])}
-        for res in scan_limbs(images[i], pts, mask=None if masks is None else masks[i]):
+        for res in scan_limbs(images[i], pts, mask=None if masks is None else masks[i], settings=scan):
             if res.limb not in out or out[res.limb][1][i] == "box":
                 continue
             if res.quad is not None:

@@ -21,6 +21,7 @@ from .config import DEFAULT_LIMB_RADII
 from .core.camera import Camera, intrinsics, view_rotation
 from .core.drawing import DrawnSequence
 from .core.markers import LIMBS, MARKER_PARENT, Limb
+from .core.view import facing_yaw, world_azimuth
 from .errors import InputError
 
 __all__ = [
@@ -28,7 +29,6 @@ __all__ = [
     "SynthScene",
     "LIMB_RADII",
     "HEAD_RADIUS",
-    "facing_yaw",
     "resample_markers",
     "squash_and_stretch",
     "synth_camera",
@@ -97,24 +97,6 @@ class SynthScene:
     view: tuple[float, float]
     world_azimuth: float
     radii: dict[str, tuple[float, float]] = field(default_factory=dict)
-
-
-def facing_yaw(markers: np.ndarray, names: tuple[str, ...]) -> float:
-    """Heading of a pose, degrees about +Y: 0 when the character faces +Z.
-
-    Parameters
-    ----------
-    markers : (M, 3) float, metres
-    names : marker names of the columns; needs both hips or both shoulders.
-    """
-    idx = {n: i for i, n in enumerate(names)}
-    for a, b in (("l_hip", "r_hip"), ("l_shoulder", "r_shoulder")):
-        if a in idx and b in idx:
-            across = markers[idx[a]] - markers[idx[b]]
-            forward = np.cross(across, [0.0, 1.0, 0.0])
-            if np.hypot(forward[0], forward[2]) > 1e-6:
-                return float(np.degrees(np.arctan2(forward[0], forward[2])))
-    raise InputError("cannot tell which way the character faces: need both hips or both shoulders", field="markers")
 
 
 def resample_markers(markers: np.ndarray, clip_fps: float, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -255,7 +237,7 @@ def make_scene(markers: np.ndarray, names: tuple[str, ...], clip_fps: float, opt
     pts = squash_and_stretch(pts, names, opts.squash, times, rng)
     focal = opts.focal if opts.focal is not None else 1.4 * opts.image_size[0]
     yaw = facing_yaw(pts[0], names)
-    world_az = (opts.azimuth + yaw + 180.0) % 360.0 - 180.0
+    world_az = world_azimuth(opts.azimuth, yaw)
     cam = synth_camera(pts[:, order], world_az, opts.elevation, opts.image_size, focal, opts.tracking, opts.margin, opts.fps)
     cam_f = cam.frames(F)
     x = cam_f.project(pts)

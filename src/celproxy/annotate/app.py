@@ -220,8 +220,8 @@ def create_app(root: Path, drawing_path: Path, prior: Path | None = None, *, fps
         return JSONResponse({"view": None})
 
     def _auto_view() -> dict:
+        from ..commands.align import run_align
         from ..io.alignment_json import view_to_dict
-        from ..tasks import run_align
 
         if not store.exists:
             store.save()

@@ -193,7 +193,7 @@ class DrawingStore:
         self._disk = _stamp(self.path) if exists else None
 
     @classmethod
-    def open(cls, path: Path, *, fps: float = 24.0, markers: list[str] | None = None) -> "DrawingStore":
+    def open(cls, path: Path, *, fps: float = 24.0, markers: list[str] | None = None) -> DrawingStore:
         """The drawing at ``path``, or a new one over the images of its folder (written on the first save)."""
         path = Path(path)
         if path.exists():

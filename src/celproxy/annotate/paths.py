@@ -5,11 +5,9 @@ from __future__ import annotations
 import os
 from pathlib import Path, PurePosixPath
 
+from ..errors import OutsideRoot
+
 __all__ = ["OutsideRoot", "resolve_inside", "relative_to_root"]
-
-
-class OutsideRoot(ValueError):
-    """A requested path that would leave the served folder (``..``, absolute, a link out of it)."""
 
 
 def resolve_inside(root: Path, rel: str) -> Path:

@@ -32,9 +32,9 @@ def _nulls(a: np.ndarray, decimals: int) -> list:
 def prior_payload(prior_path: Path) -> dict:
     """The prior's markers for the artist's view: names, parents, frames × markers × 3 (metres), fps,
     the file frame of each sample, and the facing yaw of its first frame (degrees about +Y; 0: +Z), which
-    turns a view relative to the character into the prior's world (as ``celproxy.tasks.run_align`` does)."""
+    turns a view relative to the character into the prior's world (as ``celproxy.commands.align.run_align`` does)."""
+    from ..core.view import facing_yaw
     from ..io.mocap import read_clip
-    from ..synth import facing_yaw
 
     clip = read_clip(prior_path)
     names = tuple(clip.profile.markers)
@@ -117,8 +117,8 @@ def scan_frame(drawing: dict, base: Path, index: int, *, source: str) -> dict:
 
     Returns ``{"boxes": {limb: [[x, y] × 4]}, "warnings": [...]}`` (p1, p4 at the limb's first marker).
     """
+    from ..io.images import read_image
     from ..proxies.scan import scan_limbs
-    from ..tasks import load_images
     from .paths import OutsideRoot, resolve_inside
 
     frames = drawing["frames"]
@@ -133,9 +133,8 @@ def scan_frame(drawing: dict, base: Path, index: int, *, source: str) -> dict:
     except OutsideRoot:
         raise InputError("the frame's image lies outside the drawing's folder", source=source, frame=index,
                          field="image") from None
-    image, mask = load_images([image_path, mask_path])
-    if image is None:
-        raise InputError(f"image file not found: {fr['image']}", source=source, frame=index, field="image")
+    image = read_image(image_path, source=source, frame=index, field="image")
+    mask = None if mask_path is None else read_image(mask_path, source=source, frame=index, field="segmentation")
     if mask is not None and mask.ndim == 3:
         mask = mask[..., 0]
     points = {m: p for m, p in (fr.get("points") or {}).items() if p is not None}

@@ -1,12 +1,12 @@
-"""The solve run from the page: ``celproxy.tasks.run_solve`` in one background thread at a time."""
+"""The solve run from the page: ``celproxy.commands.solve.run_solve`` in one background thread at a time."""
 
 from __future__ import annotations
 
 import threading
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from ..errors import CelproxyError
 
@@ -79,7 +79,7 @@ class SolveJob:
 def solve_work(drawing_path: Path, prior: Path, out_dir: Path, view: tuple[float, float] | None,
                job: SolveJob | None = None) -> Callable[[], list[str]]:
     def work() -> list[str]:
-        from ..tasks import run_solve
+        from ..commands.solve import run_solve
 
         _, _, lines = run_solve(drawing_path, prior, out_dir, view=view, levels=("points", "volumes"),
                                 progress=None if job is None else job.set_step)

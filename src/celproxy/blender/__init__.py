@@ -21,13 +21,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from ..errors import CelproxyError, InputError
+from ..errors import BlenderError, InputError
 
 __all__ = ["blender_available", "run_bvh_import", "run_simulation_job", "BlenderError"]
-
-
-class BlenderError(CelproxyError, RuntimeError):
-    """The Blender subprocess failed (its exit status and stderr are in the message)."""
 
 
 def blender_available() -> bool:

@@ -109,9 +109,9 @@ def main(argv: list[str] | None = None) -> int:
     if not Path(src).is_file():
         print(f"{src}: no such BVH file", file=sys.stderr)
         return 2
-    from ..io.atomic import atomic_write_text  # noqa: PLC0415
-
     import json  # noqa: PLC0415
+
+    from ..io.atomic import atomic_write_text  # noqa: PLC0415
 
     data = import_and_sample(src)
     atomic_write_text(out, json.dumps(data, allow_nan=False) + "\n")

@@ -26,14 +26,11 @@ from scipy import sparse
 from scipy.optimize import least_squares
 from scipy.sparse.linalg import spsolve
 
-from ..config import CAMERA_WEIGHTS, DEFAULT_FOCAL_FACTOR, CameraWeights
+from ..config import CAMERA_WEIGHTS, DEFAULT_FOCAL_FACTOR, MIN_MARKERS, CameraWeights
 from ..core.camera import Camera, intrinsics, view_rotation
 from ..errors import EstimationError
 
-__all__ = ["CameraEstimate", "camera_rotation", "estimate_camera", "MIN_MARKERS"]
-
-#: A frame's window must hold at least this many drawn markers, not all on one line.
-MIN_MARKERS: int = 4
+__all__ = ["CameraEstimate", "camera_rotation", "estimate_camera"]
 
 
 @dataclass(frozen=True, eq=False)

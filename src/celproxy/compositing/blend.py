@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .depth import COMPOSITE_SETTINGS, CompositeSettings, DrawingDepth, as_float_image, drawing_depth, \
-    drawing_layer, figure_from_segmentation
+from ..core.images import as_float_image
+from .depth import COMPOSITE_SETTINGS, CompositeSettings, DrawingDepth, drawing_depth, drawing_layer, figure_from_segmentation
 
 __all__ = ["FrameComposite", "depth_test", "final_image", "composite", "to_uint8"]
 

@@ -40,11 +40,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import COMPOSITE_SETTINGS, CompositeSettings
+from ..core.images import as_float_image, border_strip
 
-__all__ = ["CompositeSettings", "COMPOSITE_SETTINGS", "DrawingLayer", "DrawingDepth", "as_float_image",
+__all__ = ["CompositeSettings", "COMPOSITE_SETTINGS", "DrawingLayer", "DrawingDepth",
            "drawing_layer", "paper_colour", "figure_from_segmentation", "limb_half_widths", "drawing_depth"]
-
-
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,21 +83,6 @@ class DrawingDepth:
     limb: np.ndarray
     figure: np.ndarray
     source: str
-
-
-def as_float_image(image: np.ndarray) -> np.ndarray:
-    """``image`` as float32 in [0, 1], shape (H, W, C) with C in 1..4 (integer types scaled by their
-    maximum; floats taken as they are, clipped to [0, 1])."""
-    a = np.asarray(image)
-    if a.ndim == 2:
-        a = a[..., None]
-    if a.ndim != 3 or a.shape[2] not in (1, 2, 3, 4) or a.shape[0] == 0 or a.shape[1] == 0:
-        raise ValueError(f"an image must be (H, W) or (H, W, 1|2|3|4); got shape {a.shape}")
-    if np.issubdtype(a.dtype, np.integer):
-        return a.astype(np.float32) / np.float32(np.iinfo(a.dtype).max)
-    if a.dtype == np.bool_:
-        return a.astype(np.float32)
-    return np.clip(a.astype(np.float32), 0.0, 1.0)
 
 
 def drawing_layer(image: np.ndarray, settings: CompositeSettings = COMPOSITE_SETTINGS) -> DrawingLayer:
@@ -146,10 +130,7 @@ def paper_colour(rgb: np.ndarray, settings: CompositeSettings = COMPOSITE_SETTIN
 
     rgb : (H, W, 3) float32 in [0, 1].
     """
-    h, w = rgb.shape[:2]
-    b = max(1, int(round(settings.paper_border * min(h, w))))
-    strip = np.concatenate([rgb[:b].reshape(-1, 3), rgb[-b:].reshape(-1, 3),
-                            rgb[:, :b].reshape(-1, 3), rgb[:, -b:].reshape(-1, 3)])
+    strip = border_strip(rgb, settings.paper_border)
     med = np.median(strip, axis=0).astype(np.float32)
     darkest = strip.min(axis=1)
     spread = float(np.median(np.abs(darkest - np.median(darkest))))

@@ -136,7 +136,7 @@ class Camera:
             return np.broadcast_to(a, (F,) + a.shape[1:])
         raise ValueError(f"Camera has {a.shape[0]} frames; cannot apply it to {F}")
 
-    def frames(self, F: int) -> "Camera":
+    def frames(self, F: int) -> Camera:
         """This camera with exactly F frames (a static one repeated)."""
         return Camera(self._per_frame(self.K, F), self._per_frame(self.R, F), self._per_frame(self.t, F), self.image_size)
 

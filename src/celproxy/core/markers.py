@@ -17,8 +17,8 @@ Definitions (on a motion-capture rig):
 from __future__ import annotations
 
 import re
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Mapping, Sequence
 
 from ..errors import InputError
 

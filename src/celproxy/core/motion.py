@@ -127,7 +127,7 @@ class Motion:
         """(F, M, 3) float, metres: canonical marker positions, in ``profile.markers`` order."""
         return self.joint_positions()[:, list(profile.joints)]
 
-    def slice(self, start: int, stop: int | None = None, step: int = 1) -> "Motion":
+    def slice(self, start: int, stop: int | None = None, step: int = 1) -> Motion:
         """Frames ``start:stop:step`` as a new motion (fps divided by ``step``)."""
         sl = slice(start, stop, step)
         jt = None if self.joint_translations is None else self.joint_translations[sl]

@@ -80,5 +80,5 @@ class Skeleton:
             j = int(self.parents[j])
         return total
 
-    def scaled(self, factor: float) -> "Skeleton":
+    def scaled(self, factor: float) -> Skeleton:
         return Skeleton(self.names, self.parents, self.offsets * factor, self.end_sites)

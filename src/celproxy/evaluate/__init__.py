@@ -18,11 +18,11 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Callable
 
 from ..errors import CelproxyError
 from .data import FULL, QUICK, Settings, default_data_dir, prior_by_key, resolve_data_dir

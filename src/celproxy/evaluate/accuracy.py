@@ -135,10 +135,10 @@ def run_case(case: Case, data_dir: str) -> dict:
 
 
 def _run_case(case: Case, data_dir: str) -> dict:
-    from ..config import SKELETON_WEIGHTS
+    from ..config import SETTINGS, SKELETON_WEIGHTS
+    from ..core.view import facing_yaw, relative_azimuth, world_azimuth, wrap_degrees
     from ..pipeline import align_prior, common_markers, solve_proxy, solve_skeleton
     from ..prior.view import search_view
-    from ..synth import facing_yaw
 
     scene = _scene(data_dir, case.view, case.elevation, case.duration, case.fps, case.on_twos, case.noise_px,
                    case.squash, case.seed)
@@ -150,7 +150,7 @@ def _run_case(case: Case, data_dir: str) -> dict:
     # the paper's protocol: the user gives the orthographic view (here the true one, relative to the
     # prior's facing at its first frame, as `celproxy solve --view` takes it)
     yaw0 = facing_yaw(clip.markers()[0], clip.profile.markers)
-    given = ((case.view + yaw0 + 180.0) % 360.0 - 180.0, case.elevation)
+    given = (world_azimuth(case.view, yaw0), case.elevation)
     kw: dict = {}
     if case.focal_factor is None:
         kw["camera"] = scene.camera
@@ -166,7 +166,8 @@ def _run_case(case: Case, data_dir: str) -> dict:
     dims = case.pca_dims or (SKELETON_WEIGHTS.pca_dims,)
     t0 = time.perf_counter()
     res = solve_proxy(drawing, al, levels=("points", "skeleton"), prior_motion=clip.motion, prior_profile=clip.profile,
-                      prior_markers=prior_markers, skeleton_weights=replace(SKELETON_WEIGHTS, pca_dims=dims[0]))
+                      prior_markers=prior_markers,
+                      settings=replace(SETTINGS, skeleton=replace(SETTINGS.skeleton, pca_dims=dims[0])))
     t_solve = time.perf_counter() - t0
     truth_c = scene.camera.frames(F).to_camera(scene.points3d[:, dcols])
     drawn = drawing.points[:, dcols]
@@ -205,8 +206,8 @@ def _run_case(case: Case, data_dir: str) -> dict:
         sv = search_view(drawing.points[:, dc], drawing.fps, clip.markers()[:, pc], clip.motion.fps, nm)
         best = sv.best
         X0 = clip.markers()[:, pc][int(sv.warp.prior_frames[0])]
-        rel = (float((best.azimuth - facing_yaw(X0, nm) + 180.0) % 360.0 - 180.0), float(best.elevation))
-        gap = abs((rel[0] - case.view + 180.0) % 360.0 - 180.0)
+        rel = (relative_azimuth(best.azimuth, facing_yaw(X0, nm)), float(best.elevation))
+        gap = abs(wrap_degrees(rel[0] - case.view))
         agrees = not best.mirrored and gap <= 20.0 and abs(best.elevation - case.elevation) <= 15.0
         search = {"view": rel, "mirrored": bool(best.mirrored), "agrees": agrees, "seconds": time.perf_counter() - t0}
         if not agrees and case.focal_factor is None and case.rerun_search:
@@ -234,14 +235,14 @@ def _path_length(xz: np.ndarray) -> float:
 def _travel(al, clip, scene, dcols, names) -> dict:
     """How far the prior's root travels over the stretch matched to the drawing, and how much it turns,
     beside the drawn character's own travel (metres, degrees)."""
-    from ..synth import facing_yaw
+    from ..core.view import facing_yaw, wrap_degrees
 
     t0, t1 = float(al.warp.prior_times[0]), float(al.warp.prior_times[-1])
     a, b = int(np.floor(t0)), int(np.ceil(t1))
     root = clip.motion.root_translation[a:b + 1]
     pcols = [clip.profile.markers.index(m) for m in names]
     X = clip.markers()[:, pcols]
-    turn = (facing_yaw(X[b], names) - facing_yaw(X[a], names) + 180.0) % 360.0 - 180.0
+    turn = wrap_degrees(facing_yaw(X[b], names) - facing_yaw(X[a], names))
     truth_root = scene.points3d[:, dcols[names.index("pelvis")]]
     return {"prior_travel": _path_length(root[:, [0, 2]]), "prior_turn": float(abs(turn)),
             "prior_span_s": (t1 - t0) / clip.motion.fps, "truth_travel": _path_length(truth_root[:, [0, 2]])}

@@ -77,7 +77,7 @@ def _diagnose_retiming(seq, clip) -> str:
     search, camera estimate) and count the prior frames its re-timing step projects behind the camera."""
     try:
         from ..camera.estimate import estimate_camera
-        from ..pipeline import _perspective_prior, common_markers, sample_prior
+        from ..pipeline import common_markers, perspective_prior, sample_prior
         from ..prior.view import mirror_permutation, search_view
 
         dc, pc, names = common_markers(seq, clip.profile.markers)
@@ -87,7 +87,7 @@ def _diagnose_retiming(seq, clip) -> str:
             prior = prior[:, mirror_permutation(names)]
         times = sv.warp.prior_times
         est = estimate_camera(drawn, sample_prior(prior, times), seq.image_size, (sv.best.azimuth, sv.best.elevation))
-        x = _perspective_prior(prior, est.camera, times)
+        x = perspective_prior(prior, est.camera, times)
         bad = int(np.isnan(x).any(axis=(1, 2)).sum())
         return (f"no band was set; after the camera estimate, align_prior re-times the prior against its "
                 f"perspective projection, and {bad} of its {len(prior)} clip frames project behind the camera (NaN), "
@@ -104,10 +104,10 @@ def run_drawn(data_dir: str, prior_keys: tuple[str, ...]) -> dict:
 
 
 def _run_drawn(data_dir: str, prior_keys: tuple[str, ...]) -> dict:
+    from ..core.view import facing_yaw, relative_azimuth
+    from ..io.images import read_frame_images
     from ..io.importers import IMPORTERS
     from ..pipeline import align_prior, solve_proxy
-    from ..synth import facing_yaw
-    from ..tasks import load_images
     from .figures import drawn_overlay
 
     folder = Path(data_dir) / DRAWN_FOLDER
@@ -135,7 +135,7 @@ def _run_drawn(data_dir: str, prior_keys: tuple[str, ...]) -> dict:
         yaw = facing_yaw(clip.markers()[:, pcols][int(al.warp.prior_frames[0])], al.markers)
 
         def rel(az):
-            return float((az - yaw + 180.0) % 360.0 - 180.0)
+            return relative_azimuth(az, yaw)
 
         runner = al.view_search.runner_up if al.view_search is not None else None
         row = {"prior": key, "label": prior.label, "view": (rel(al.view[0]), al.view[1]), "mirrored": al.mirrored,
@@ -151,7 +151,7 @@ def _run_drawn(data_dir: str, prior_keys: tuple[str, ...]) -> dict:
         return out
     row, al, clip, pcols = best
     out["chosen"] = row
-    images = load_images(seq.images)
+    images = read_frame_images(seq.images)
     t0 = time.perf_counter()
     res = solve_proxy(seq, al, levels=("points", "volumes", "skeleton"), images=images, prior_motion=clip.motion,
                       prior_profile=clip.profile, prior_markers=clip.markers()[:, pcols])

@@ -139,7 +139,7 @@ def sweep_plot(title: str, xlabel: str, xs: list, metrics: dict[str, list], clea
     fig, axes = plt.subplots(1, 2, figsize=(9.5, 3.2))
     xpos = np.arange(len(xs)) if xticklabels else np.asarray(xs, float)
     for ax, unit in zip(axes, ("m", "px")):
-        for k, (lab, vals) in enumerate((kv for kv in metrics.items() if kv[0].endswith(f"({unit})"))):
+        for k, (lab, vals) in enumerate(kv for kv in metrics.items() if kv[0].endswith(f"({unit})")):
             ax.plot(xpos, vals, "o-", label=lab, color=f"C{k}")
             if lab in clean and np.isfinite(clean[lab]):
                 ax.axhline(clean[lab], color=f"C{k}", ls=":", lw=0.9)

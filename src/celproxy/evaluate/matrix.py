@@ -13,10 +13,10 @@ prints the same matrix with the speed beside the fit before issue 13 and an inde
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import platform
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 import numpy as np
 
@@ -275,10 +275,13 @@ def _subspace_section(S: Settings, depth: dict, figs: dict, summary: dict) -> li
         for P in order:
             p = r["pca"].get(P)
             if p is None:
-                s["rootrel"].append(np.nan); s["upper"].append(np.nan); s["lower"].append(np.nan)
+                for key in ("rootrel", "upper", "lower"):
+                    s[key].append(np.nan)
                 continue
             u, lw = float(np.sqrt(np.mean(p["rootrel_marker"][up] ** 2))), float(np.sqrt(np.mean(p["rootrel_marker"][lo] ** 2)))
-            s["rootrel"].append(p["rootrel_rms"]); s["upper"].append(u); s["lower"].append(lw)
+            s["rootrel"].append(p["rootrel_rms"])
+            s["upper"].append(u)
+            s["lower"].append(lw)
             rows.append(["all" if P is None else str(P), str(p["dims"]), f"{p['explained']:.1%}", cm(p["rootrel_rms"]),
                          cm(u), cm(lw), cm(p["err3d"]), f(p["reproj_rms"], 1), cm(p["gap"])])
         L += [f"### Prior {prior_by_key(key).label} (the prior alone: {cm(r['prior']['rootrel_rms'])} cm)", ""]
@@ -712,7 +715,7 @@ def build_report(S: Settings, depth: dict, sweeps: dict, drawn: dict | None, spe
             "figure and verdict below comes from that run (nothing is typed in by hand except the paragraph "
             "marked as looked at by hand in section 5).", "",
             f"This run: {'**quick mode** (fewer priors, settings and frame counts)' if S.quick else 'full'}; "
-            f"{datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}; Python {platform.python_version()} on "
+            f"{datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}; Python {platform.python_version()} on "
             f"{platform.machine()} with {os.cpu_count()} CPU cores; it took **{elapsed:.0f} s** "
             f"(the accuracy cases in {S.workers} worker process(es), then the speed benchmark alone).", "",
             "Data: `../shared/data` (CMU motion capture via cmu-cc and cmu-cgspeed; CharacterGAN's Watercolor-Man). "

@@ -172,10 +172,11 @@ def _quads(x, names, radius_px: float = 8.0) -> dict:
 def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     """Time every stage for F drawn frames (and its baseline); the process's peak memory after each."""
     from ..core.camera import view_rotation
+    from ..core.view import facing_yaw, world_azimuth
     from ..io.mocap import read_clip
     from ..pipeline import sample_prior
     from ..prior.descriptor import retarget_upper_body
-    from ..synth import facing_yaw, synth_camera
+    from ..synth import synth_camera
     from .data import SPEED_DRAWING, SPEED_PRIOR
 
     src = read_clip(Path(data_dir) / "mocap" / SPEED_DRAWING)
@@ -184,14 +185,14 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     keep = [src.profile.markers.index(m) for m in names]
     X = _tile(src.markers()[:, keep], src.motion.fps, F)
     yaw = facing_yaw(X[0], names)
-    world_az = (VIEW[0] + yaw + 180.0) % 360.0 - 180.0
+    world_az = world_azimuth(VIEW[0], yaw)
     true_cam = synth_camera(X, world_az, VIEW[1], (640, 480), 1.4 * 640, True, 0.12, FPS).frames(F)
     x = true_cam.project(X)
     pkeep = [prior_clip.profile.markers.index(m) for m in names]
     prior = prior_clip.markers()[:PRIOR_FRAMES, pkeep]
     prior_motion = prior_clip.motion.slice(0, PRIOR_FRAMES)
     pyaw = facing_yaw(prior[0], names)
-    view = ((VIEW[0] + pyaw + 180.0) % 360.0 - 180.0, VIEW[1])
+    view = (world_azimuth(VIEW[0], pyaw), VIEW[1])
     R = view_rotation(*view)
     row: dict = {"frames": F, "markers": len(names), "rss_start_mb": _rss_mb(), "stages": {}}
     rep = 3 if F <= 200 and baseline_frames >= 200 else 1  # a quick run (fewer baseline frames) times once

@@ -22,14 +22,14 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import numpy as np
 
 from ..config import INPUT_LIMITS
-from ..core.rigs import match_rig, rest_positions
 from ..core.motion import Motion, forward_kinematics
+from ..core.rigs import match_rig, rest_positions
 from ..core.rotations import euler_to_matrix, matrix_to_euler
 from ..core.skeleton import Skeleton
 from ..core.units import UNITS, axis_name, guess_units, up_axis_rotation

@@ -26,15 +26,16 @@ import json
 import os
 import re
 import stat
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from ..config import INPUT_LIMITS
+from ..core.view import facing_track
 from ..errors import CelproxyError, InputError
-from ..prior.search import LibraryClip, facing_track
+from ..prior.search import LibraryClip
 from ..prior.timewarp import resample
 from .atomic import atomic_path
 from .mocap import MocapClip, read_clip

@@ -23,10 +23,9 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterable, Iterator
-
 
 from ..config import OUTPUT_RULES
 from ..errors import InputError

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+from pathlib import Path
 
 import numpy as np
 
@@ -13,7 +14,7 @@ from .atomic import atomic_write_json
 from .camera_json import camera_from_dict, camera_to_dict
 from .jsonfile import as_fps, as_image_size, check_header, load_json
 
-__all__ = ["FORMAT", "proxy_to_dict", "write_proxy", "read_proxy", "proxy_from_dict", "report_to_dict"]
+__all__ = ["FORMAT", "proxy_to_dict", "write_proxy", "read_proxy", "proxy_from_dict", "report_to_dict", "find_proxy"]
 
 FORMAT = "celproxy.proxy"
 VERSIONS = (1,)
@@ -199,3 +200,15 @@ def report_to_dict(result, *, view: dict) -> dict:
 
 def _f(x) -> float:
     return round(float(x), 6)
+
+
+def find_proxy(path: str | os.PathLike) -> Path:
+    """``path`` is a solve's output folder (holding proxy.json) or a proxy.json itself."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "proxy.json"
+    if not p.is_file():
+        raise InputError("no proxy.json here; give the output folder of `celproxy solve` or its proxy.json",
+                         source=str(path))
+    return p
+

@@ -7,20 +7,16 @@ odd ones are padded by one row or column repeating the last (the picture is neve
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 import numpy as np
 
-from ..errors import CelproxyError
+from ..errors import VideoUnavailable
 
 __all__ = ["VIDEO_KINDS", "VideoUnavailable", "write_video", "ffmpeg_available"]
 
 VIDEO_KINDS: tuple[str, ...] = ("mp4", "gif")
-
-
-class VideoUnavailable(CelproxyError):
-    """The video kind asked for cannot be written here (no ffmpeg); the message says why."""
 
 
 def ffmpeg_available() -> str | None:

@@ -16,11 +16,12 @@ lengths; the legs and the pelvis stay the prior's, so its ground contacts surviv
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from ..core.markers import CHAINS, UPPER_BODY_CHAINS, check_marker_names, subset_parents
+from ..core.view import wrap_radians
 
 __all__ = ["links", "link_chains", "pose_descriptor", "angle_difference", "retarget_upper_body"]
 
@@ -83,12 +84,6 @@ def _parent_links(walk: list[tuple[int, int, str]]) -> list[int]:
 # --------------------------------------------------------------------------------------------
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    """Angles (radians) wrapped to (−π, π]; NaN stays NaN."""
-    w = np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
-    return np.where(w <= -np.pi, w + 2.0 * np.pi, w)  # np.mod may round up to 2π
-
-
 def angle_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a − b wrapped to (−π, π] (paper §3.2 compares pose descriptors angle by angle).
 
@@ -100,7 +95,7 @@ def angle_difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     -------
     ndarray float, radians, in (−π, π]; NaN where either is NaN.
     """
-    return _wrap(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))
+    return wrap_radians(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))
 
 
 def _check_points(points: np.ndarray, names: Sequence[str], what: str) -> np.ndarray:
@@ -152,7 +147,7 @@ def pose_descriptor(points: np.ndarray, names: Sequence[str], *, relative: bool 
         up = np.array(_parent_links(walk), dtype=int)
         base = np.where(up >= 0, theta[..., np.maximum(up, 0)], 0.0)
         theta = theta - base
-    return _wrap(theta)
+    return wrap_radians(theta)
 
 
 # --------------------------------------------------------------------------------------------

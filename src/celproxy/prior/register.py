@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..config import REGISTRATION_WEIGHTS, WARP_SETTINGS, RegistrationWeights
+from ..config import MIN_MARKERS, REGISTRATION_WEIGHTS, WARP_SETTINGS, RegistrationWeights, WarpSettings
 from ..core.camera import Camera
 from ..core.rotations import rotation_y
 from ..errors import EstimationError
@@ -105,7 +105,7 @@ def register_prior(
     *,
     weights: RegistrationWeights = REGISTRATION_WEIGHTS,
     slide: bool = True,
-    start: "Registration | None" = None,
+    start: Registration | None = None,
     floor: float = 0.0,
 ) -> Registration:
     """Place the time-aligned prior in the camera's world.
@@ -126,7 +126,7 @@ def register_prior(
     """
     F, M = drawn.shape[:2]
     vis = ~np.isnan(drawn[..., 0])
-    if vis.sum() < 4:
+    if vis.sum() < MIN_MARKERS:
         raise EstimationError(f"registration: only {int(vis.sum())} drawn markers in all; need at least 4")
     cam = camera.frames(F)
     target = np.where(vis[..., None], drawn, 0.0)
@@ -451,7 +451,8 @@ class CameraFit:
 
 def fit_under_camera(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
                      names: tuple[str, ...], times: np.ndarray, prior_fps: float, drawn_fps: float, *,
-                     weights: RegistrationWeights = REGISTRATION_WEIGHTS, labellings=(False, True)) -> CameraFit:
+                     weights: RegistrationWeights = REGISTRATION_WEIGHTS, labellings=(False, True),
+                     warp_settings: WarpSettings = WARP_SETTINGS) -> CameraFit:
     """Register the prior under a known camera, alternating timing and registration, for each labelling.
 
     For each labelling (as captured, and mirrored geometrically): register (rigid from several yaw
@@ -472,7 +473,8 @@ def fit_under_camera(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
         t = np.asarray(times, float)
         reg = register_prior(drawn, camera, sample_prior(P, t), weights=weights, floor=floor)
         for _ in range(weights.timing_rounds):
-            t = retime(drawn, camera, P, reg, t, prior_fps, drawn_fps, reach_s=weights.timing_reach_s)
+            t = retime(drawn, camera, P, reg, t, prior_fps, drawn_fps, reach_s=weights.timing_reach_s,
+                       settings=warp_settings)
             reg = register_prior(drawn, camera, sample_prior(P, t), weights=weights, start=reg, floor=floor)
         results.append((mirrored, reg, t))
     rms = [r[1].rms_px for r in results]

@@ -70,12 +70,12 @@ relative to the character's heading at the first of those frames (0 = its front,
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from dtaidistance import dtw_ndim
-
 from numpy.lib.stride_tricks import as_strided
 
 try:  # the C extension itself: dtw_ndim.distance_fast re-checks its settings on every call (~30 µs)
@@ -83,19 +83,33 @@ try:  # the C extension itself: dtw_ndim.distance_fast re-checks its settings on
 except ImportError:  # pragma: no cover - dtaidistance without its C library
     _dtw_cc = None
 
-from ..config import (LB_CELLS, REFINE_AZIMUTHS, REFINE_ELEVATIONS, REFINE_EXTRA, REFINE_MARGIN,  # settings: config
-                      REFINE_SHIFT, SEARCH_AZIMUTHS, SEARCH_BAND, SEARCH_ELEVATIONS, SEARCH_MAX_RATE,
-                      SEARCH_MIN_BAND, SEARCH_MIN_MARKERS, SEARCH_SCALES, SEGMENT_OVERLAP)
+from ..config import (  # settings: config
+    LB_CELLS,
+    MIN_MARKERS,
+    REFINE_AZIMUTHS,
+    REFINE_ELEVATIONS,
+    REFINE_EXTRA,
+    REFINE_MARGIN,
+    REFINE_SHIFT,
+    SEARCH_AZIMUTHS,
+    SEARCH_BAND,
+    SEARCH_ELEVATIONS,
+    SEARCH_MAX_RATE,
+    SEARCH_MIN_BAND,
+    SEARCH_SCALES,
+    SEGMENT_OVERLAP,
+)
 from ..core.camera import view_rotation
 from ..core.drawing import DrawnSequence
+from ..core.view import wrap_degrees
 from ..errors import InputError
 from .timewarp import feature_columns, fill_gaps, normalised_pose, resample
 from .view import mirror_permutation
 
 __all__ = [
     "SEARCH_AZIMUTHS", "SEARCH_ELEVATIONS", "SEARCH_BAND", "SEARCH_SCALES", "SEARCH_MAX_RATE",
-    "SEARCH_MIN_MARKERS", "REFINE_EXTRA", "REFINE_AZIMUTHS", "REFINE_ELEVATIONS", "REFINE_MARGIN", "REFINE_SHIFT",
-    "SEGMENT_OVERLAP", "LibraryClip", "PriorMatch", "SearchStats", "SearchResult", "facing_track",
+    "REFINE_EXTRA", "REFINE_AZIMUTHS", "REFINE_ELEVATIONS", "REFINE_MARGIN", "REFINE_SHIFT",
+    "SEGMENT_OVERLAP", "LibraryClip", "PriorMatch", "SearchStats", "SearchResult",
     "search_views", "search_library",
 ]
 
@@ -233,31 +247,9 @@ class SearchResult:
                 "stats": self.stats.to_dict(), "notes": list(self.notes)}
 
 
-def facing_track(markers: np.ndarray, names: Sequence[str]) -> np.ndarray:
-    """Heading per frame, degrees about +Y, 0 when facing +Z (as :func:`celproxy.synth.facing_yaw`).
-
-    markers : (N, M, 3) float → (N,) float; from the hips, else the shoulders; NaN where neither tells.
-    """
-    idx = {n: i for i, n in enumerate(names)}
-    out = np.full(markers.shape[0], np.nan)
-    for a, b in (("l_shoulder", "r_shoulder"), ("l_hip", "r_hip")):  # hips last: they win
-        if a in idx and b in idx:
-            across = np.asarray(markers[:, idx[a]] - markers[:, idx[b]], dtype=float)
-            fx, fz = -across[:, 2], across[:, 0]  # across × +Y
-            ok = np.hypot(fx, fz) > 1e-6
-            out[ok] = np.degrees(np.arctan2(fx[ok], fz[ok]))
-    return out
-
-
 def search_views(azimuths: int = SEARCH_AZIMUTHS, elevations: Sequence[float] = SEARCH_ELEVATIONS) -> list[tuple[float, float]]:
     """The coarse view grid: (azimuth, elevation) degrees in a clip's world."""
     return [(float(-180.0 + k * 360.0 / azimuths), float(el)) for el in elevations for k in range(azimuths)]
-
-
-def _wrap(angle: float) -> float:
-    """Degrees into (-180, 180]."""
-    a = (angle + 180.0) % 360.0 - 180.0
-    return 180.0 if a == -180.0 else a
 
 
 def _circular_mean(deg: np.ndarray) -> float | None:
@@ -523,9 +515,9 @@ def search_library(
     notes: list[str] = []
     visible = ~np.isnan(drawing.points[..., 0])
     drawn_names = tuple(drawing.markers[c] for c in feature_columns(visible))
-    if len(drawn_names) < SEARCH_MIN_MARKERS:
+    if len(drawn_names) < MIN_MARKERS:
         raise InputError(f"the drawing has only {len(drawn_names)} marker(s) drawn in at least half of its frames; "
-                         f"the search needs {SEARCH_MIN_MARKERS} or more", field="markers")
+                         f"the search needs {MIN_MARKERS} or more", field="markers")
     q_rate = min(float(drawing.fps), SEARCH_MAX_RATE)
     F = drawing.points.shape[0]
     if drawing.fps > q_rate:
@@ -545,7 +537,7 @@ def search_library(
     series: list[_Series] = []
     for i, clip in enumerate(clips):
         shared = tuple(n for n in drawn_names if n in clip.names)
-        if len(shared) < SEARCH_MIN_MARKERS:
+        if len(shared) < MIN_MARKERS:
             notes.append(f"{clip.name}: shares only {len(shared)} marker(s) with the drawing; skipped")
             continue
         if shared not in queries:
@@ -649,9 +641,9 @@ def _match(clip: LibraryClip, times: np.ndarray, world_az: float, el: float, mir
     a = int(np.clip(np.rint(times.min()), 0, len(clip.facing) - 1))
     b = int(np.clip(np.ceil(times.max()), a, len(clip.facing) - 1))
     known = np.flatnonzero(np.isfinite(clip.facing[a:b + 1]))
-    rel = None if known.size == 0 else _wrap(world_az - float(clip.facing[a + known[0]]))
+    rel = None if known.size == 0 else wrap_degrees(world_az - float(clip.facing[a + known[0]]))
     return PriorMatch(0, clip.name, clip.path, first, last, rel, float(el), bool(mirrored), float(cost),
-                      _wrap(world_az), float(search_cost), float(clip.fps))
+                      wrap_degrees(world_az), float(search_cost), float(clip.fps))
 
 
 def _best_window(q: np.ndarray, pts: np.ndarray, R: np.ndarray, K: int, r: int, bound: float = math.inf,
@@ -723,4 +715,4 @@ def _refine(s: _Series, points: tuple[np.ndarray, np.ndarray], clip: LibraryClip
             for daz in (-step, step):
                 try_view(az1 + daz, el1)
     cost, az, el, li, start = best
-    return _wrap(az), el, li, cost, start
+    return wrap_degrees(az), el, li, cost, start

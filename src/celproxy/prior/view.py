@@ -17,8 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..config import WARP_SETTINGS, WarpSettings
 from ..core.camera import view_rotation
 from ..core.markers import mirror_name
+from ..core.view import wrap_degrees
 from .timewarp import TimeWarp, time_warp
 
 __all__ = ["ViewCandidate", "ViewEstimate", "mirror_permutation", "reflect_prior", "REFLECTION", "view_cost",
@@ -67,16 +69,17 @@ def reflect_prior(markers: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     return (np.asarray(markers) * np.diag(REFLECTION))[..., mirror_permutation(names), :]
 
 
-def view_cost(drawn, drawn_fps, prior3d, prior_fps, azimuth, elevation, mirrored, names, band=None) -> tuple[float, TimeWarp]:
+def view_cost(drawn, drawn_fps, prior3d, prior_fps, azimuth, elevation, mirrored, names, band=None,
+              settings: WarpSettings = WARP_SETTINGS) -> tuple[float, TimeWarp]:
     """DTW cost of the drawing against the prior (mirrored: :func:`reflect_prior`) seen from (azimuth, elevation)."""
     R = view_rotation(azimuth, elevation)
     p = reflect_prior(prior3d, names) if mirrored else prior3d
-    warp = time_warp(drawn, drawn_fps, p @ R[:2].T, prior_fps, band=band)
+    warp = time_warp(drawn, drawn_fps, p @ R[:2].T, prior_fps, band=band, settings=settings)
     return warp.cost, warp
 
 
 def _azimuth_gap(a: float, b: float) -> float:
-    return abs((a - b + 180.0) % 360.0 - 180.0)
+    return abs(wrap_degrees(a - b))
 
 
 def search_view(
@@ -90,6 +93,7 @@ def search_view(
     elevations: tuple[float, ...] = (-10.0, 0.0, 10.0, 20.0, 35.0),
     mirror: bool = True,
     band: int | None = None,
+    warp_settings: WarpSettings = WARP_SETTINGS,
 ) -> ViewEstimate:
     """Find the orthographic view of the prior that best matches the drawing.
 
@@ -108,8 +112,8 @@ def search_view(
     warps: dict[tuple, TimeWarp] = {}
 
     def evaluate(az, el, mir):
-        az = (az + 180.0) % 360.0 - 180.0
-        cost, warp = view_cost(drawn, drawn_fps, prior3d, prior_fps, az, el, mir, names, band)
+        az = wrap_degrees(az)
+        cost, warp = view_cost(drawn, drawn_fps, prior3d, prior_fps, az, el, mir, names, band, warp_settings)
         c = ViewCandidate(float(az), float(el), mir, float(cost))
         cands.append(c)
         warps[(c.azimuth, c.elevation, mir)] = warp

@@ -29,14 +29,15 @@ Nothing here issues Python warnings: problems come back as strings in :attr:`Lim
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Sequence
 
 import numpy as np
 from scipy.ndimage import distance_transform_edt, map_coordinates
 
-from ..core.markers import LIMBS, Limb
 from ..config import SCAN_SETTINGS, ScanSettings
+from ..core.images import as_float_image, border_colour, over_white
+from ..core.markers import LIMBS, Limb
 from ..errors import InputError
 
 __all__ = ["ScanSettings", "LimbScan", "SCAN_SETTINGS", "drawing_style", "scan_limbs", "STYLES"]
@@ -75,27 +76,16 @@ class LimbScan:
 
 
 def _as_float_image(image: np.ndarray) -> np.ndarray:
-    """(H, W, C) float in [0, 1], C = 1 or 3, alpha composited over white."""
+    """(H, W, C) float64 in [0, 1], C = 1 or 3, alpha composited over white."""
     a = np.asarray(image)
-    if a.ndim == 2:
-        a = a[..., None]
-    if a.ndim != 3 or a.shape[2] not in (1, 2, 3, 4) or a.shape[0] < 2 or a.shape[1] < 2:
+    if a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] not in (1, 2, 3, 4)) or a.shape[0] < 2 or a.shape[1] < 2:
         raise InputError(f"image must be (H, W) gray or (H, W, 3|4) RGB(A), got shape {np.shape(image)}",
                          field="image")
-    if a.dtype == bool:
-        f = a.astype(float)
-    elif np.issubdtype(a.dtype, np.integer):
-        f = a.astype(float) / float(np.iinfo(a.dtype).max)
-    elif np.issubdtype(a.dtype, np.floating):
-        f = a.astype(float)
-        if not np.all(np.isfinite(f)):
-            raise InputError("image has non-finite values", field="image")
-    else:
+    if not (a.dtype == bool or np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating)):
         raise InputError(f"image must be integer or float, got dtype {a.dtype}", field="image")
-    if f.shape[2] in (2, 4):  # gray+alpha or RGBA: composite over white
-        alpha = np.clip(f[..., -1:], 0.0, 1.0)
-        f = f[..., :-1] * alpha + (1.0 - alpha)
-    return f
+    if np.issubdtype(a.dtype, np.floating) and not np.all(np.isfinite(a)):
+        raise InputError("image has non-finite values", field="image")
+    return over_white(as_float_image(a)).astype(float)
 
 
 def _as_mask(mask: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray | None:
@@ -138,13 +128,7 @@ def _points_dict(points) -> dict[str, np.ndarray]:
 
 def _background(img: np.ndarray, settings: ScanSettings) -> np.ndarray:
     """(C,) the median colour of the image's border strip."""
-    h, w = img.shape[:2]
-    b = max(1, int(round(settings.border_of_image * min(h, w))))
-    strip = np.concatenate([
-        img[:b].reshape(-1, img.shape[2]), img[-b:].reshape(-1, img.shape[2]),
-        img[:, :b].reshape(-1, img.shape[2]), img[:, -b:].reshape(-1, img.shape[2]),
-    ])
-    return np.median(strip, axis=0)
+    return border_colour(img, settings.border_of_image)
 
 
 def _luminance(img: np.ndarray) -> np.ndarray:

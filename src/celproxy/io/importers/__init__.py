@@ -17,7 +17,7 @@ files when they exist, else from the source's own fields, else from ``image_size
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from ._common import ImportResult
 

@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import numpy as np
-from PIL import Image, UnidentifiedImageError
 
 from ...config import TOL
 from ...core.drawing import DrawnSequence
 from ...errors import InputError
+from ..images import image_size
 
 __all__ = ["ImportResult", "source_file", "check_fps", "check_image_size", "absolute", "frame_list", "resolve_image_size", "make_result"]
 
@@ -85,17 +85,6 @@ def frame_list(frames: Sequence[int]) -> str:
     return f"frame{'s' if len(frames) > 1 else ''} {shown}{more}"
 
 
-def _file_size(path: str, *, source: str, frame: int) -> Size | None:
-    """(width, height) of an image file, or None when there is no such file."""
-    if not os.path.isfile(path):
-        return None
-    try:
-        with Image.open(path) as im:
-            return im.size
-    except (OSError, UnidentifiedImageError) as exc:
-        raise InputError(f"cannot read image {path}: {exc}", source=source, frame=frame, field="image") from None
-
-
 def resolve_image_size(
     files: Sequence[tuple[int, str | None, Size | None]],
     *,
@@ -121,7 +110,7 @@ def resolve_image_size(
         return check_image_size(override, source=source)
     first: tuple[int, Size] | None = None
     for frame, path, declared in files:
-        found = None if path is None else _file_size(path, source=source, frame=frame)
+        found = None if path is None else image_size(path, source=source, frame=frame)
         if found is not None and declared is not None and tuple(found) != tuple(declared):
             raise InputError(
                 f"image {path} is {found[0]}x{found[1]} pixels but the source says {declared[0]}x{declared[1]}",

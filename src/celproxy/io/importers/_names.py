@@ -10,7 +10,7 @@ character's own, as the tools label them.
 from __future__ import annotations
 
 import re
-from typing import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 from ...core.markers import MARKERS
 

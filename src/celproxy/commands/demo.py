@@ -2,20 +2,18 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
-from .synth import SynthOptions
+from ..config import COMMAND_DEFAULTS
+from ..core.view import wrap_degrees
+from ..synth import SynthOptions
 
 __all__ = ["SAMPLE_SYNTH", "sample_dir", "run_demo"]
 
-#: The demo's simulation: what it adds to the drawing, and Cycles samples per pixel (a clean preview
-#: that renders the 48 frames in well under a minute on 2 cores).
-DEMO_RECIPE = "skirt"
-DEMO_SAMPLES = 16
 #: How the bundled sample drawing was generated (scripts/make_sample.py uses the same).
 SAMPLE_SYNTH = SynthOptions(azimuth=90.0, elevation=5.0, fps=24.0, duration=2.0, image_size=(512, 384), seed=0)
 
@@ -27,13 +25,15 @@ def sample_dir() -> Path:
 
 def run_demo(output: Path, console, progress: Callable, force: bool = False) -> dict:
     """Run the demo into ``output`` and print a summary; returns the summary."""
-    from .io.atomic import atomic_write_json
-    from .io.describe import describe_file
-    from .io.drawing_json import read_drawing
-    from .io.mocap import read_clip
-    from .io.outdir import output_folder
-    from .io.synth_files import write_scene
-    from .synth import make_scene
+    from ..io.atomic import atomic_write_json
+    from ..io.describe import describe_file
+    from ..io.drawing_json import read_drawing
+    from ..io.mocap import read_clip
+    from ..io.outdir import output_folder
+    from ..io.synth_files import write_scene
+    from ..synth import make_scene
+    from .align import run_align, write_align
+    from .solve import run_solve
 
     sample = sample_dir()
     summary: dict = {"sample": str(sample), "steps": []}
@@ -64,19 +64,15 @@ def run_demo(output: Path, console, progress: Callable, force: bool = False) -> 
         summary["steps"].append({"step": "synth", "frames": scene.drawing.n_frames, "max_marker_difference_px": diff})
 
         # 4. the motion prior fitted to the drawing: time warp, view found, camera estimated
-        from .tasks import run_align
-        from .io.alignment_json import write_alignment
-        from .io.camera_json import write_camera
-        from .io.truth_json import read_truth
+        from ..io.truth_json import read_truth
 
         truth = read_truth(sample / "truth.json")
         run = run_align(sample / "drawing.json", sample / "prior_walk_06_01.bvh")
-        al, prior_clip, rel, first = run.alignment, run.clip, run.relative_view, run.first_frame
+        al, rel = run.alignment, run.relative_view
         align_dir = tmp / "align"
         align_dir.mkdir()
-        write_camera(al.camera, align_dir / "camera.json")
-        write_alignment(al, align_dir / "alignment.json", prior_file=prior_clip.name, first_frame=first, relative_view=rel)
-        view_err = abs((rel[0] - truth["view"]["azimuth"] + 180) % 360 - 180)
+        write_align(run, align_dir)
+        view_err = abs(wrap_degrees(rel[0] - truth["view"]["azimuth"]))
         console.print(f"4. prior fitted: view found at azimuth {rel[0]:.1f}° (true {truth['view']['azimuth']:.0f}°), "
                       f"elevation {rel[1]:.1f}° (true {truth['view']['elevation']:.0f}°); camera estimated, prior "
                       f"reprojection RMS {al.rms_px:.2f} px; written to align/")
@@ -85,8 +81,6 @@ def run_demo(output: Path, console, progress: Callable, force: bool = False) -> 
 
         # 5. all three levels under the sample's camera: attachment points, collision volumes and the
         #    skeleton, exported for 3D tools (glTF, USD, BVH)
-        from .tasks import run_solve
-
         solve_dir = tmp / "solve"
         result, written, _ = run_solve(sample / "drawing.json", sample / "prior_walk_06_01.bvh", solve_dir,
                                        camera_path=sample / "camera.json", levels=("points", "volumes", "skeleton"))
@@ -108,23 +102,23 @@ def run_demo(output: Path, console, progress: Callable, force: bool = False) -> 
 
         # 6. what the proxies are for: a cloth skirt simulated in Blender on the collision volumes,
         #    rendered, and composited back onto the drawing in depth order
-        from .blender import blender_available
+        from ..blender import blender_available
 
         wrote_sim = ""
         if blender_available():
-            from .compositing import run_composite
+            from .composite import run_composite
             from .simulate import run_simulate
 
-            sim = run_simulate(solve_dir, DEMO_RECIPE, tmp / "sim", samples=DEMO_SAMPLES,
+            sim = run_simulate(solve_dir, COMMAND_DEFAULTS.demo_recipe, tmp / "sim", samples=COMMAND_DEFAULTS.samples,
                                progress=lambda stage, d, n: None)
             comp = run_composite(sample / "drawing.json", tmp / "sim", tmp / "composite")
             render_s = float(np.mean(sim.render_s))
             video = Path(output) / "composite" / comp.video.name if comp.video else None
-            console.print(f"6. simulated a {DEMO_RECIPE} in Blender on the collision volumes: bake "
-                          f"{sim.bake_s / sim.frames:.3f} s/frame, render {render_s:.2f} s/frame ({DEMO_SAMPLES} samples, "
+            console.print(f"6. simulated a {COMMAND_DEFAULTS.demo_recipe} in Blender on the collision volumes: bake "
+                          f"{sim.bake_s / sim.frames:.3f} s/frame, render {render_s:.2f} s/frame ({COMMAND_DEFAULTS.samples} samples, "
                           f"Cycles CPU); composited onto the drawing in {comp.seconds_per_frame:.3f} s/frame "
-                          f"(the drawing behind the {DEMO_RECIPE} in {sum(comp.behind_pixels)} pixels); video: {video}")
-            summary["steps"].append({"step": "simulate", "recipe": DEMO_RECIPE, "bake_s_per_frame": sim.bake_s / sim.frames,
+                          f"(the drawing behind the {COMMAND_DEFAULTS.demo_recipe} in {sum(comp.behind_pixels)} pixels); video: {video}")
+            summary["steps"].append({"step": "simulate", "recipe": COMMAND_DEFAULTS.demo_recipe, "bake_s_per_frame": sim.bake_s / sim.frames,
                                      "render_s_per_frame": render_s, "composite_s_per_frame": comp.seconds_per_frame,
                                      "video": None if video is None else str(video)})
             wrote_sim = ", sim/ (scene.blend, render/, sim.json), composite/ (frame_NNNN.png, " + \

@@ -15,20 +15,16 @@ from __future__ import annotations
 import os
 import shutil
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
-import numpy as np
+from ..blender.passes import passes_from_raw
+from ..config import COMMAND_DEFAULTS
+from ..errors import InputError
+from ..io.proxy_json import find_proxy
 
-from .errors import InputError
-
-__all__ = ["SimulateResult", "run_simulate", "linear_to_srgb", "passes_from_raw", "find_proxy"]
-
-#: Blender's depth value where a pixel's depth sample hit nothing.
-BLENDER_NO_HIT = 1e9
-#: Default Cycles samples per pixel: enough for a clean preview of cloth on 2 CPU cores.
-DEFAULT_SAMPLES = 16
+__all__ = ["SimulateResult", "run_simulate"]
 
 
 @dataclass(frozen=True)
@@ -48,50 +44,8 @@ class SimulateResult:
     notes: tuple[str, ...]
 
 
-def find_proxy(path: str | os.PathLike) -> Path:
-    """``path`` is a solve's output folder (holding proxy.json) or a proxy.json itself."""
-    p = Path(path)
-    if p.is_dir():
-        p = p / "proxy.json"
-    if not p.is_file():
-        raise InputError("no proxy.json here; give the output folder of `celproxy solve` or its proxy.json",
-                         source=str(path))
-    return p
-
-
-def linear_to_srgb(c: np.ndarray) -> np.ndarray:
-    """Linear light → sRGB-encoded values (IEC 61966-2-1), both in [0, 1]."""
-    c = np.clip(c, 0.0, 1.0)
-    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1 / 2.4) - 0.055)
-
-
-def passes_from_raw(channels: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Blender's multilayer EXR channels → (beauty (H, W, 4) uint8 straight-alpha sRGB, depth (H, W)
-    float32 metres with inf where empty — where nothing was covered, or Blender's depth sample hit nothing —
-    mask (H, W) uint8).
-
-    ``channels``: ``<layer>.Combined.{R,G,B,A}`` (linear, premultiplied) and ``<layer>.Depth.Z``.
-    """
-    def chan(suffix: str) -> np.ndarray:
-        for k, v in channels.items():
-            if k.endswith(suffix):
-                return v
-        raise InputError(f"the render has no {suffix} channel (found {sorted(channels)})")
-
-    rgb = np.stack([chan("Combined.R"), chan("Combined.G"), chan("Combined.B")], axis=-1)
-    a = np.clip(chan("Combined.A"), 0.0, 1.0)
-    mask = np.round(a * 255).astype(np.uint8)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        straight = np.where(a[..., None] > 0, rgb / a[..., None], 0.0)
-    beauty = np.concatenate([np.round(linear_to_srgb(straight) * 255), mask[..., None]], axis=-1).astype(np.uint8)
-    z = chan("Depth.Z")
-    # Blender writes 1e10 where its depth sample missed every surface (also at some partly covered edges)
-    depth = np.where((mask > 0) & (z < BLENDER_NO_HIT), z, np.inf).astype(np.float32)
-    return beauty, depth, mask
-
-
 def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathLike, *,
-                 samples: int = DEFAULT_SAMPLES, resolution: int = 100, render: bool = True,
+                 samples: int = COMMAND_DEFAULTS.samples, resolution: int = COMMAND_DEFAULTS.resolution, render: bool = True,
                  frames: list[int] | None = None,
                  progress: Callable[[str, int, int], None] | None = None, timeout: float = 3600,
                  force: bool = False) -> SimulateResult:
@@ -103,12 +57,12 @@ def run_simulate(proxy_path: str | os.PathLike, recipe: str, out: str | os.PathL
     """
     from PIL import Image
 
-    from .blender import run_simulation_job
-    from .blender.recipes import load
-    from .io.sim_json import SimFrame, SimRun, write_sim
-    from .io.exr import read_exr_channels, write_depth_exr
-    from .io.outdir import check_output_folder, output_folder
-    from .io.proxy_json import read_proxy
+    from ..blender import run_simulation_job
+    from ..blender.recipes import load
+    from ..io.exr import read_exr_channels, write_depth_exr
+    from ..io.outdir import check_output_folder, output_folder
+    from ..io.proxy_json import read_proxy
+    from ..io.sim_json import SimFrame, SimRun, write_sim
 
     src = find_proxy(proxy_path)
     check_output_folder(out, inputs=[proxy_path, src], force=force)

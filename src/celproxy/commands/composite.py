@@ -11,27 +11,26 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator
 
 import numpy as np
 
-from ..config import DEFAULT_LIMB_RADII
-from ..core.camera import Camera
-from ..core.markers import LIMBS
+from ..compositing.blend import composite
+from ..compositing.depth import COMPOSITE_SETTINGS, CompositeSettings, limb_half_widths
+from ..compositing.frames import frame_limbs, is_uniform_downscale, upscale_passes
 from ..errors import InputError
 from ..io.atomic import dumps_json
 from ..io.drawing_json import drawing_files, read_drawing
 from ..io.exr import read_depth_exr
+from ..io.images import read_image, read_rgb_frames, size_of
 from ..io.outdir import check_output_folder, output_folder
 from ..io.proxy_json import read_proxy
 from ..io.sim_json import SimRun, check_sim_files, read_sim
 from ..io.video import VIDEO_KINDS, VideoUnavailable, write_video
-from .blend import composite
-from .depth import COMPOSITE_SETTINGS, CompositeSettings, limb_half_widths
 
-__all__ = ["CompositeResult", "run_composite", "frame_limbs", "VIDEO_CHOICES"]
+__all__ = ["CompositeResult", "run_composite", "VIDEO_CHOICES"]
 
 #: What ``video=`` accepts.
 VIDEO_CHOICES: tuple[str, ...] = VIDEO_KINDS + ("none",)
@@ -58,93 +57,6 @@ class CompositeResult:
     behind_pixels: tuple[int, ...]
     seconds_per_frame: float
     notes: tuple[str, ...] = ()
-
-
-def _read_image(path: str, *, source: str, frame: int, field: str) -> np.ndarray:
-    """An image file as an array: (H, W) / (H, W, 2|3|4) uint8, or (H, W) uint16 for 16-bit gray."""
-    from PIL import Image, UnidentifiedImageError
-
-    if not Path(path).is_file():
-        raise InputError(f"the image {path} does not exist", source=source, frame=frame, field=field)
-    try:
-        with Image.open(path) as im:
-            im.load()
-            mode = im.mode
-            if mode in ("I;16", "I;16B", "I;16L"):
-                return np.asarray(im, dtype=np.uint16)
-            if mode in ("I", "F"):
-                a = np.asarray(im, dtype=np.float64)
-                top = a.max() if a.max() > 255 else 255.0
-                return np.clip(a / top, 0, 1).astype(np.float32)
-            if mode == "P":
-                im = im.convert("RGBA" if "transparency" in im.info else "RGB")
-            elif mode == "PA":
-                im = im.convert("RGBA")
-            elif mode == "1":
-                im = im.convert("L")
-            elif mode not in ("L", "LA", "RGB", "RGBA"):
-                im = im.convert("RGBA" if "A" in mode or "transparency" in im.info else "RGB")
-            elif mode in ("L", "RGB") and "transparency" in im.info:
-                im = im.convert("LA" if mode == "L" else "RGBA")
-            return np.asarray(im)
-    except (UnidentifiedImageError, OSError) as exc:
-        raise InputError(f"not a readable image ({exc})", source=path, frame=frame, field=field) from None
-
-
-def _size_of(a: np.ndarray) -> tuple[int, int]:
-    return (a.shape[1], a.shape[0])
-
-
-def frame_limbs(proxy, drawing, frame: int):
-    """The limbs of one frame as arrays, for :func:`~celproxy.compositing.blend.composite`.
-
-    Each limb of :data:`celproxy.core.markers.LIMBS` whose two markers have a 2D position and a depth:
-    2D from the drawn markers where drawn, else the proxy's attachment points projected; depth the
-    attachment points' camera-space z (``proxy.camera.depth(proxy.points)``); radii from the proxy's
-    collision volume of that limb, else :data:`celproxy.config.DEFAULT_LIMB_RADII`.
-
-    Returns
-    -------
-    names : tuple of str (L,) — the limbs kept.
-    segments : (L, 2, 2) float, pixels. depths : (L, 2) float, metres. radii : (L, 2) float, metres.
-    focal : float, pixels — the frame's focal length.
-    """
-    i = frame
-    c = 0 if proxy.camera.n_frames == 1 else i
-    cam = Camera(proxy.camera.K[c], proxy.camera.R[c], proxy.camera.t[c], proxy.camera.image_size)
-    P = proxy.points[i:i + 1]
-    z, x = cam.depth(P)[0], cam.project(P)[0]  # (M,) metres, (M, 2) pixels
-    pcol = {m: k for k, m in enumerate(proxy.markers)}
-    dcol = {m: k for k, m in enumerate(drawing.markers)}
-    vols = {v.name: v for v in proxy.volumes}
-    vols_by_ends = {(v.start, v.end): v for v in proxy.volumes}
-
-    def where(m):
-        if m not in pcol:
-            return None, None
-        k = pcol[m]
-        xy = x[k]
-        if m in dcol and np.isfinite(drawing.points[i, dcol[m]]).all():
-            xy = drawing.points[i, dcol[m]]
-        return xy, z[k]
-
-    names, segs, deps, radii = [], [], [], []
-    for limb in LIMBS:
-        (a, za), (b, zb) = where(limb.start), where(limb.end)
-        if a is None or b is None or not (np.isfinite([*a, *b, za, zb]).all() and za > 0 and zb > 0):
-            continue
-        vol = vols.get(limb.name) or vols_by_ends.get((limb.start, limb.end))
-        r = np.asarray(vol.radius[i], float) if vol is not None else np.full(2, np.nan)
-        if not np.isfinite(r).all():
-            r = np.asarray(DEFAULT_LIMB_RADII.get(limb.name, (0.05, 0.05)), float)
-        names.append(limb.name)
-        segs.append([a, b])
-        deps.append([za, zb])
-        radii.append(r)
-    K = cam.K[0]
-    focal = 0.5 * (K[0, 0] + K[1, 1])
-    return (tuple(names), np.asarray(segs, float).reshape(-1, 2, 2), np.asarray(deps, float).reshape(-1, 2),
-            np.asarray(radii, float).reshape(-1, 2), float(focal))
 
 
 def _validate(drawing_path: Path, sim_dir: Path, out_dir: Path):
@@ -184,63 +96,26 @@ def _validate(drawing_path: Path, sim_dir: Path, out_dir: Path):
     return drawing, sim, proxy
 
 
-def is_uniform_downscale(render: tuple[int, int], drawing: tuple[int, int]) -> bool:
-    """Whether ``render`` (w, h) is ``drawing`` (w, h) scaled by one factor ≤ 1, as Blender rounds it
-    (its resolution percentage truncates each side to whole pixels)."""
-    (rw, rh), (w, h) = render, drawing
-    if not (0 < rw <= w and 0 < rh <= h):
-        return False
-    s = rw / w
-    return abs(rh - h * s) <= 1.0 + 1e-9 and abs(rw / w - rh / h) <= 1.0 / min(rw, rh)
-
-
-def upscale_passes(beauty: np.ndarray, depth: np.ndarray, eta: np.ndarray | None, size: tuple[int, int]):
-    """Render passes made at a fraction of the drawing's size, brought to ``size`` (w, h).
-
-    beauty (h', w', 4) uint8 straight alpha: resized premultiplied (bilinear), so that colour does
-    not bleed from transparent pixels; depth (h', w') float32: nearest (a depth is never averaged
-    across an edge); eta (h', w') uint8 or None: bilinear.
-    """
-    from PIL import Image
-
-    w, h = size
-
-    def resize(a: np.ndarray, resample) -> np.ndarray:
-        return np.asarray(Image.fromarray(np.ascontiguousarray(a, np.float32), "F").resize((w, h), resample))
-
-    a = beauty[..., 3].astype(np.float32) / 255.0
-    rgb = beauty[..., :3].astype(np.float32) / 255.0 * a[..., None]
-    a2 = np.clip(resize(a, Image.BILINEAR), 0.0, 1.0)
-    rgb2 = np.stack([resize(rgb[..., c], Image.BILINEAR) for c in range(3)], axis=-1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        straight = np.where(a2[..., None] > 0, rgb2 / a2[..., None], 0.0)
-    beauty2 = np.concatenate([np.clip(np.round(straight * 255), 0, 255), np.round(a2 * 255)[..., None]], axis=-1)
-    depth2 = resize(np.where(np.isfinite(depth), depth, np.float32(np.finfo(np.float32).max)), Image.NEAREST)
-    depth2 = np.where(depth2 >= np.finfo(np.float32).max, np.inf, depth2).astype(np.float32)
-    eta2 = None if eta is None else np.clip(np.round(resize(eta, Image.BILINEAR)), 0, 255).astype(np.uint8)
-    return beauty2.astype(np.uint8), depth2, eta2
-
-
 def _composite_one(drawing, sim: SimRun, proxy, k: int, settings: CompositeSettings, drawing_path: str):
     fr = sim.frames[k]
     i = fr.frame
     src = sim.source
     w, h = drawing.image_size
-    image = _read_image(drawing.images[i], source=drawing_path, frame=i, field="image")
-    if _size_of(image) != (w, h):
-        raise InputError(f"the image {drawing.images[i]} is {_size_of(image)[0]}x{_size_of(image)[1]}, expected "
+    image = read_image(drawing.images[i], source=drawing_path, frame=i, field="image")
+    if size_of(image) != (w, h):
+        raise InputError(f"the image {drawing.images[i]} is {size_of(image)[0]}x{size_of(image)[1]}, expected "
                          f"{w}x{h} (the drawing's image_size)", source=drawing_path, frame=i, field="image")
     seg = None
     if drawing.segmentations[i] is not None:
-        seg = _read_image(drawing.segmentations[i], source=drawing_path, frame=i, field="segmentation")
-        if _size_of(seg) != (w, h):
-            raise InputError(f"the segmentation {drawing.segmentations[i]} is {_size_of(seg)[0]}x{_size_of(seg)[1]}, "
+        seg = read_image(drawing.segmentations[i], source=drawing_path, frame=i, field="segmentation")
+        if size_of(seg) != (w, h):
+            raise InputError(f"the segmentation {drawing.segmentations[i]} is {size_of(seg)[0]}x{size_of(seg)[1]}, "
                              f"expected {w}x{h}", source=drawing_path, frame=i, field="segmentation")
     fld = f"frames[{k}]"
     rw, rh = sim.image_size  # the renders' size: the drawing's, or a uniform fraction of it
-    beauty = _read_image(fr.beauty, source=src, frame=i, field=f"{fld}.beauty")
-    if _size_of(beauty) != (rw, rh):
-        raise InputError(f"the render {fr.beauty} is {_size_of(beauty)[0]}x{_size_of(beauty)[1]} but the renders are "
+    beauty = read_image(fr.beauty, source=src, frame=i, field=f"{fld}.beauty")
+    if size_of(beauty) != (rw, rh):
+        raise InputError(f"the render {fr.beauty} is {size_of(beauty)[0]}x{size_of(beauty)[1]} but the renders are "
                          f"{rw}x{rh} (sim.json's image_size)", source=src, frame=i, field=f"{fld}.beauty")
     if beauty.ndim != 3 or beauty.shape[2] not in (2, 4):
         raise InputError(f"the beauty pass {fr.beauty} has no alpha channel; expected RGBA (straight alpha)",
@@ -253,9 +128,9 @@ def _composite_one(drawing, sim: SimRun, proxy, k: int, settings: CompositeSetti
         raise exc.with_context(frame=i, field=f"{fld}.depth") from None
     eta_r = None
     if fr.mask is not None:
-        mask = _read_image(fr.mask, source=src, frame=i, field=f"{fld}.mask")
-        if _size_of(mask) != (rw, rh):
-            raise InputError(f"the mask {fr.mask} is {_size_of(mask)[0]}x{_size_of(mask)[1]}, expected {rw}x{rh}",
+        mask = read_image(fr.mask, source=src, frame=i, field=f"{fld}.mask")
+        if size_of(mask) != (rw, rh):
+            raise InputError(f"the mask {fr.mask} is {size_of(mask)[0]}x{size_of(mask)[1]}, expected {rw}x{rh}",
                              source=src, frame=i, field=f"{fld}.mask")
         eta_r = mask if mask.ndim == 2 else mask[..., 0]
     if (rw, rh) != (w, h):
@@ -264,14 +139,6 @@ def _composite_one(drawing, sim: SimRun, proxy, k: int, settings: CompositeSetti
     hw = limb_half_widths(radii, deps, focal, settings)
     return names, composite(image, segs, deps, beauty, depth_r, eta_r=eta_r, segmentation=seg, half_widths=hw,
                             depth_scale=sim.depth_scale, settings=settings)
-
-
-def _png_frames(paths) -> Iterator[np.ndarray]:
-    from PIL import Image
-
-    for p in paths:
-        with Image.open(p) as im:
-            yield np.asarray(im.convert("RGB"))
 
 
 def run_composite(
@@ -336,11 +203,11 @@ def run_composite(
         if video != "none":
             kind = video
             try:
-                write_video(_png_frames([tmp / f for f in files]), tmp / f"composite.{kind}", sim.fps, kind)
+                write_video(read_rgb_frames([tmp / f for f in files]), tmp / f"composite.{kind}", sim.fps, kind)
             except VideoUnavailable as exc:
                 notes.append(f"mp4 not written ({exc}); wrote composite.gif instead")
                 kind = "gif"
-                write_video(_png_frames([tmp / f for f in files]), tmp / "composite.gif", sim.fps, kind)
+                write_video(read_rgb_frames([tmp / f for f in files]), tmp / "composite.gif", sim.fps, kind)
             video_kind, video_path = kind, out_dir / f"composite.{kind}"
         spf = float(np.mean(times)) if times else 0.0
         doc = {

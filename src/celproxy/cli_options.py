@@ -1,0 +1,105 @@
+"""The ``celproxy`` command line's shared options: output folders, the prior fit, importers, the scene generator.
+
+Defaults and their help text come from :mod:`celproxy.config` (and :class:`celproxy.synth.SynthOptions`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from .config import COMMAND_DEFAULTS, DEFAULT_FOCAL_FACTOR, SETTINGS
+from .synth import SynthOptions
+
+__all__ = ["PathArg", "options", "output_option", "MARKERS_MAP", "FIT", "IMPORT", "SYNTH", "SIMULATE", "LEVELS"]
+
+PathArg = click.Path(path_type=Path)
+_SYNTH = SynthOptions()
+
+
+def options(*decorators):
+    """One decorator applying ``decorators`` in the order written (the first is the first option)."""
+
+    def apply(f):
+        for d in reversed(decorators):
+            f = d(f)
+        return f
+    return apply
+
+
+def output_option(default: Path | None = None):
+    """-o/--output and --force: a folder celproxy writes as a whole."""
+    o = (click.option("-o", "--output", type=PathArg, default=default, show_default=True, help="Output folder (replaced if celproxy wrote it).")
+         if default else click.option("-o", "--output", type=PathArg, required=True, help="Output folder (replaced if celproxy wrote it)."))
+    return options(o, click.option("--force", is_flag=True, help="Replace the output folder even if it holds files celproxy did not write."))
+
+
+MARKERS_MAP = click.option("--markers-map", type=PathArg, help="JSON/YAML {marker: joint} overrides for the rig.")
+FOCAL_HELP = f"Focal length for camera estimation, pixels (default {DEFAULT_FOCAL_FACTOR:g} × width)."
+FIT = options(
+    click.option("--view", nargs=2, type=float, metavar="AZ EL", help="The artist's view relative to the character (degrees); searched when not given."),
+    click.option("--camera", "camera_path", type=PathArg, help="A known camera (celproxy.camera): the prior is registered under it; else a camera is estimated."),
+    click.option("--focal", type=float, help=FOCAL_HELP),
+    click.option("--band", type=int, help="Sakoe-Chiba band of the time warp, drawn frames."),
+    click.option("--prior-range", metavar="START:END", help="Use only these frames of the clip (file frames, END exclusive)."),
+    MARKERS_MAP,
+    click.option("--weight", "weights", multiple=True, metavar="SECTION.NAME=VALUE",
+                 help="Override a weight of celproxy.config (sections: " + ", ".join(SETTINGS.__dataclass_fields__) + "; e.g. camera.smoothness=2)."),
+)
+
+
+IMPORT = options(
+    click.option("-o", "--output", type=PathArg, required=True, help="The drawing file to write."),
+    click.option("--fps", type=float, help="Drawing frame rate (default: the format's usual rate)."),
+    click.option("--image-size", nargs=2, type=int, metavar="W H", help="Image size, when the source has none."),
+    click.option("--layout", type=click.Choice(["auto", "body25", "body25b", "coco18"]), help="OpenPose keypoint layout (default: auto)."),
+    click.option("--min-confidence", type=float, help="OpenPose: keypoints below this confidence are not visible."),
+    click.option("--images-dir", type=PathArg, help="OpenPose: folder of the frames' images."),
+    click.option("--merge-distance", type=float, help="OpenPose: merge a second detection within this fraction of the person's size."),
+    click.option("--occluded", type=click.Choice(["keep", "drop"]), help="COCO, CVAT: keep or drop keypoints labelled occluded."),
+    click.option("--category", help="COCO: the keypoint category (name or id) when the file has several."),
+    click.option("--order", type=click.Choice(["auto", "list", "file"]), help="CharacterGAN: frames in the order of animation_list.txt (auto: when there is one) or of the file names."),
+    click.option("--force", is_flag=True, help="Overwrite OUTPUT even if it is not a celproxy drawing."),
+)
+
+SYNTH = options(
+    click.option("--view", nargs=2, type=float, default=(_SYNTH.azimuth, _SYNTH.elevation), show_default=True, metavar="AZ EL",
+                  help="Degrees, relative to the character: azimuth 0 front, 90 its left side; elevation looks down."),
+    output_option(),
+    click.option("--fps", type=float, default=_SYNTH.fps, show_default=True, help="Drawing frame rate."),
+    click.option("--twos", "on_twos", is_flag=True, help="Animate on twos: hold each drawing two frames."),
+    click.option("--start", type=float, default=_SYNTH.start, show_default=True, help="Seconds into the clip."),
+    click.option("--duration", type=float, help="Seconds to draw (default: to the end)."),
+    click.option("--size", "image_size", nargs=2, type=int, default=_SYNTH.image_size, show_default=True, metavar="W H", help="Image size, pixels."),
+    click.option("--focal", type=float, help=f"Focal length, pixels (default {DEFAULT_FOCAL_FACTOR:g} × width)."),
+    click.option("--tracking", is_flag=True, help="The camera follows the character."),
+    click.option("--noise", "noise_px", type=float, default=_SYNTH.noise_px, show_default=True, help="Marker noise, pixels (std)."),
+    click.option("--squash", type=float, default=_SYNTH.squash, show_default=True, help="Squash and stretch of limbs, fraction (0.2 = ±20%)."),
+    click.option("--seed", type=int, default=_SYNTH.seed, show_default=True, help="Random seed."),
+    MARKERS_MAP,
+)
+
+
+def _recipe_help() -> str:
+    from .blender.recipes import available
+
+    return "; ".join(f"{k}: {v}" for k, v in available().items())
+
+
+SIMULATE = options(
+    click.option("--recipe", required=True, help="What to simulate: " + _recipe_help() + "."),
+    click.option("--samples", type=int, default=COMMAND_DEFAULTS.samples, show_default=True, help="Cycles samples per pixel."),
+    click.option("--resolution", type=int, default=COMMAND_DEFAULTS.resolution, show_default=True, metavar="PERCENT",
+                  help="Render at this percentage of the drawing's size (composite scales back up)."),
+    click.option("--frames", metavar="A:B", help="Render only drawn frames A..B-1 (0-based); the bake runs from frame 0 to B-1."),
+    click.option("--no-render", is_flag=True, help="Bake and save the scene only."),
+)
+
+LEVELS = options(
+    click.option("--levels", default="points,volumes", show_default=True, help="Comma-separated: points, volumes, skeleton."),
+    click.option("--points", help="Comma-separated markers whose attachment points to report (default: all)."),
+    click.option("--pca-set", multiple=True, type=PathArg, metavar="CLIP",
+                  help="Level 3: more clips of the activity for the PCA subspace (repeatable; the prior is always in it)."),
+    click.option("--pca-dims", metavar="P|all", help=f"Level 3: subspace dimensions (default {SETTINGS.skeleton.pca_dims}; 'all': full space)."),
+)

@@ -1,0 +1,46 @@
+"""Level 1, :func:`celproxy.proxies.points.solve_attachment_points` (paper §3.4.1, appendix), on arrays only."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from celproxy.core.camera import Camera, intrinsics, look_at
+from celproxy.proxies.points import solve_attachment_points
+
+
+def _scene(F=12, M=5, seed=0):
+    rng = np.random.default_rng(seed)
+    K = intrinsics(800.0, (640, 480))
+    R, t = look_at(np.array([0.0, 1.2, 5.0]), np.array([0.0, 1.0, 0.0]))
+    cam = Camera(K[None], R[None], t[None], (640, 480))
+    base = rng.uniform([-0.4, 0.2, -0.3], [0.4, 1.7, 0.3], size=(M, 3))
+    s = np.linspace(0, 1, F)[:, None, None]
+    truth = base[None] + 0.2 * np.sin(2 * np.pi * s + np.arange(M)[None, :, None]) * np.array([1.0, 0.3, 0.5])
+    return cam, truth
+
+
+def test_points_lie_on_the_drawn_rays_at_the_prior_depth():
+    """Drawn = the truth's projection; prior = the truth pushed 0.3 m along z: the points reproject onto
+    the drawing (≤ 0.01 px) and take the prior's depth (the depth row)."""
+    cam, truth = _scene()
+    drawn = cam.project(truth)
+    prior = truth + np.array([0.0, 0.0, 0.3])
+    ap = solve_attachment_points(drawn, cam, prior)
+    err = np.linalg.norm(cam.project(ap.points) - drawn, axis=-1)
+    assert err.max() < 1e-2
+    dz = np.abs(cam.depth(ap.points) - cam.depth(prior))
+    assert np.median(dz) < 0.02  # the prior's depth, up to the smoothness term's pull
+    assert not ap.filled.any()
+
+
+def test_undrawn_marker_is_filled_from_the_prior():
+    """A marker not drawn in three frames is filled: flagged, within 10 cm of the prior there (the prior's
+    pull against the smoothness term), and bridging its drawn neighbours without a jump."""
+    cam, truth = _scene(seed=1)
+    drawn = cam.project(truth)
+    drawn[4:7, 2] = np.nan
+    ap = solve_attachment_points(drawn, cam, truth)
+    assert ap.filled[4:7, 2].all() and ap.filled.sum() == 3
+    assert np.linalg.norm(ap.points[4:7, 2] - truth[4:7, 2], axis=-1).max() < 0.10
+    steps = np.linalg.norm(np.diff(ap.points[:, 2], axis=0), axis=-1)
+    assert steps[3:7].max() < 2 * steps[[0, 1, 2, 7, 8, 9, 10]].max()
