@@ -9,8 +9,26 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+TESTS = ROOT / "tests"
+FIXTURES = TESTS / "fixtures"
 DATA = ROOT.parent / "shared" / "data"
 MOCAP = DATA / "mocap"
+DRAWN = DATA / "drawn"
+
+#: Marks one test that reads ``../shared/data`` (it skips where that is absent); tests that need only
+#: the bundled sample, or nothing, are never marked.
+needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"shared data not found at {DATA}")
+needs_mocap = pytest.mark.skipif(not MOCAP.is_dir(), reason=f"shared motion capture not found at {MOCAP}")
+
+
+def need_blender():
+    """Skip without bpy, except under CI, where its absence fails."""
+    from celproxy.blender import blender_available
+
+    if not blender_available():
+        if os.environ.get("CI"):
+            pytest.fail("bpy (Blender as a Python module) is required in CI: pip install -e '.[blender]'")
+        pytest.skip("bpy (Blender as a Python module) is not installed: pip install -e '.[blender]'")
 
 
 def all_bvh() -> list[Path]:

@@ -18,9 +18,8 @@ import shutil
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import DATA
+from conftest import DATA, need_blender
 from PIL import Image
-from test_simulate import need_blender
 
 from celproxy.cli import main
 

@@ -3,18 +3,17 @@
 from __future__ import annotations
 
 import csv
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from conftest import DRAWN
 from PIL import Image, ImageDraw
 
 from celproxy.core.markers import Limb
 from celproxy.errors import InputError
 from celproxy.proxies.scan import SCAN_SETTINGS, LimbScan, ScanSettings, drawing_style, scan_limbs
 
-DRAWN = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "drawn"
 WATERCOLOR = DRAWN / "charactergan" / "Watercolor-Man"
 CHARACTERS = DRAWN / "animated-drawings" / "characters"
 

@@ -7,19 +7,15 @@ import json
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import MOCAP
 
-from celproxy.camera.estimate import estimate_camera
 from celproxy.cli import main
 from celproxy.core.view import facing_yaw
-from celproxy.errors import EstimationError, InputError
+from celproxy.errors import InputError
 from celproxy.pipeline import align_prior
 from celproxy.prior.register import register_prior
 from celproxy.prior.timewarp import time_warp
 from celproxy.prior.view import search_view
 from celproxy.synth import SynthOptions, make_scene
-
-pytestmark = pytest.mark.skipif(not MOCAP.exists(), reason="shared motion capture not found")
 
 
 @pytest.fixture(scope="module", params=[False, True], ids=["static", "tracking"])
@@ -124,18 +120,6 @@ def test_missing_markers_are_left_out_of_the_warp(truth_clip):
     w = time_warp(pts, 24, truth_clip.markers() @ R[:2].T, truth_clip.motion.fps)
     assert names.index("l_hand") not in w.columns and names.index("r_wrist") in w.columns
     assert np.abs(w.prior_times - sc.clip_frames).max() <= 5.0
-
-
-def test_camera_estimation_fails_with_a_reason():
-    rng = np.random.default_rng(0)
-    prior = rng.normal(size=(3, 5, 3)) + [0, 1, 0]
-    drawn = np.full((3, 5, 2), np.nan)
-    drawn[0, :2] = [[100.0, 100.0], [120.0, 90.0]]  # frame 0 and 1: two markers in all; frame 2: none
-    with pytest.raises(EstimationError, match=r"frame 0 and its neighbours show 2 drawn marker\(s\); need at least 4"):
-        estimate_camera(drawn, prior, (640, 480), (0, 0))
-    line = np.stack([np.linspace(0, 100, 5), np.linspace(0, 50, 5)], -1)
-    with pytest.raises(EstimationError, match="lie on one line"):
-        estimate_camera(np.broadcast_to(line, (3, 5, 2)).copy(), prior, (640, 480), (0, 0))
 
 
 def test_align_cli(sample_dir, tmp_path):

@@ -7,16 +7,15 @@ without it, except under CI, where they fail.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import TESTS, need_blender
 from PIL import Image
 
-from celproxy.blender import blender_available
 from celproxy.blender.convert import blender_camera, from_blender, limb_frames, to_blender
 from celproxy.blender.passes import linear_to_srgb, passes_from_raw
 from celproxy.blender.recipes import available, load
@@ -24,15 +23,6 @@ from celproxy.commands.simulate import run_simulate
 from celproxy.core.camera import Camera, intrinsics, look_at
 from celproxy.errors import InputError
 from celproxy.proxies.geometry import depth_inside_cylinder
-
-HERE = Path(__file__).resolve().parent
-
-
-def need_blender():
-    if not blender_available():
-        if os.environ.get("CI"):
-            pytest.fail("bpy (Blender as a Python module) is required in CI: pip install -e '.[blender]'")
-        pytest.skip("bpy (Blender as a Python module) is not installed: pip install -e '.[blender]'")
 
 
 @pytest.fixture(scope="module")
@@ -189,7 +179,7 @@ def test_blender_camera_puts_each_point_on_its_drawn_marker(tmp_path, proxy, sol
     drawing = read_drawing(sample_dir / "drawing.json")
     frames = [0, proxy.n_frames // 2, proxy.n_frames - 1]
     out = tmp_path / "centroids.json"
-    res = subprocess.run([sys.executable, str(HERE / "blender" / "camera_probe.py"), str(solved / "proxy.json"), str(out),
+    res = subprocess.run([sys.executable, str(TESTS / "blender" / "camera_probe.py"), str(solved / "proxy.json"), str(out),
                           *map(str, frames)], capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     cents = json.loads(out.read_text())

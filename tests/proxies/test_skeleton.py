@@ -16,8 +16,6 @@ from celproxy.pipeline import align_prior, solve_proxy
 from celproxy.proxies.skeleton import pca_subspace
 from celproxy.synth import SynthOptions, make_scene
 
-pytestmark = pytest.mark.skipif(not MOCAP.exists(), reason="shared motion capture not found")
-
 
 @pytest.fixture(scope="module")
 def scene(truth_clip):

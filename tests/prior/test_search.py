@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DATA, MOCAP
+from conftest import DATA, MOCAP, ROOT
 
 from celproxy.core.drawing import DrawnSequence
 from celproxy.core.view import facing_track, facing_yaw
@@ -36,7 +36,7 @@ from celproxy.prior import search as search_module
 from celproxy.prior.search import PriorMatch, search_library
 from celproxy.synth import SynthOptions, make_scene
 
-SAMPLE = Path(__file__).resolve().parents[1] / "src" / "celproxy" / "data" / "sample"
+SAMPLE = ROOT / "src" / "celproxy" / "data" / "sample"
 needs_mocap = pytest.mark.skipif(not MOCAP.exists(), reason="shared motion capture not found")
 
 WALKS = {"cmu-cgspeed/cmu_12_01_walk.bvh", "cmu-cgspeed/cmu_16_11_walk_veer_left.bvh",

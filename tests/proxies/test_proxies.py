@@ -8,15 +8,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import MOCAP
 
 from celproxy.cli import main
 from celproxy.config import DEFAULT_LIMB_RADII
 from celproxy.core.markers import LIMBS
 from celproxy.pipeline import align_prior, solve_proxy
 from celproxy.synth import SynthOptions, make_scene
-
-pytestmark = pytest.mark.skipif(not MOCAP.exists(), reason="shared motion capture not found")
 
 
 @pytest.fixture(scope="module", params=[False, True], ids=["static", "tracking"])

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import DATA, FIXTURES
 from PIL import Image
 
 from celproxy.errors import InputError
@@ -19,7 +20,6 @@ from celproxy.io.importers.charactergan import import_charactergan
 from celproxy.io.importers.coco import import_coco
 from celproxy.io.importers.openpose import LAYOUTS, import_openpose, track_person
 
-DATA = Path(__file__).parents[1] / ".." / "shared" / "data"
 needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"shared real data not found at {DATA}")
 WATERCOLOR = DATA / "drawn" / "charactergan" / "Watercolor-Man"
 CHARACTERS = DATA / "drawn" / "animated-drawings" / "characters"
@@ -554,7 +554,7 @@ def test_openpose_folder_without_frames(tmp_path):
 
 # ----------------------------------------------------------------------------------- CVAT for video
 
-CVAT_FIXTURE = Path(__file__).parent / "fixtures" / "cvat_video_skeleton.xml"
+CVAT_FIXTURE = FIXTURES / "cvat_video_skeleton.xml"
 
 
 def test_cvat_video_skeleton_track(tmp_path):

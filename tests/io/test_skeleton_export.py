@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import run_gltf_validator
+from conftest import MOCAP, run_gltf_validator
 
 if not os.environ.get("CI"):  # CI installs the exporters' dependencies: a missing one fails there
     pytest.importorskip("pygltflib")
@@ -32,8 +32,6 @@ from celproxy.core.skeleton import Skeleton  # noqa: E402
 from celproxy.io.bvh import write_bvh  # noqa: E402
 from celproxy.io.gltf_skin import rest_world_positions, write_skeleton_glb  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-MOCAP = ROOT.parent / "shared" / "data" / "mocap"
 N_FRAMES = 60
 CLIPS = {
     "cgspeed": "cmu-cgspeed/cmu_12_01_walk.bvh",

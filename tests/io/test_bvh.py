@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import MOCAP, all_bvh
+from conftest import MOCAP, all_bvh, needs_mocap
 
 from celproxy.core.markers import detect_profile
 from celproxy.errors import InputError
@@ -12,7 +12,6 @@ from celproxy.io.bvh import format_bvh, parse_bvh, read_bvh, write_bvh
 from celproxy.io.mocap import read_clip
 
 BVH_FILES = all_bvh()
-pytestmark = pytest.mark.skipif(not BVH_FILES, reason="shared motion capture not found")
 
 
 @pytest.fixture(scope="module", params=BVH_FILES, ids=lambda p: p.name)
@@ -71,6 +70,7 @@ def test_round_trip_write_read(clip, tmp_path):
     assert back.fps == pytest.approx(clip.motion.fps, rel=1e-6)
 
 
+@needs_mocap
 def test_frame_times_as_given():
     m, info = read_bvh(MOCAP / "animated-drawings" / "fair1" / "wave_hello.bvh")
     assert info.frame_time == 0.008342
@@ -79,6 +79,7 @@ def test_frame_times_as_given():
     assert m.fps == pytest.approx(1 / 0.016667)
 
 
+@needs_mocap
 def test_units_found():
     cases = {
         "cmu-cgspeed/cmu_12_01_walk.bvh": "cmu",
@@ -91,11 +92,13 @@ def test_units_found():
         assert info.units == unit, rel
 
 
+@needs_mocap
 def test_zup_file_turned_y_up():
     _, info = read_bvh(MOCAP / "animated-drawings" / "fair1" / "dab.bvh")
     assert info.up_axis == "+z"
 
 
+@needs_mocap
 def test_translation_conventions_detected():
     _, cc = read_bvh(MOCAP / "cmu-cc" / "cmu_07_03_walk.bvh")
     _, rk = read_bvh(MOCAP / "animated-drawings" / "rokoko" / "jesse_dance.bvh")
@@ -108,6 +111,7 @@ def test_translation_conventions_detected():
     assert 0.6 < np.median(m.root_translation[:, 1]) < 1.2
 
 
+@needs_mocap
 def test_profiles_detected():
     expected = {
         "cmu-cgspeed/cmu_12_01_walk.bvh": "cmu-motionbuilder",
@@ -120,6 +124,7 @@ def test_profiles_detected():
         assert read_clip(MOCAP / rel).profile.profile == name, rel
 
 
+@needs_mocap
 def test_independent_reader_agrees(tmp_path):
     """The `bvh` package (20tab) reads the same channel values, and reads what we write."""
     bvh = pytest.importorskip("bvh")
