@@ -14,28 +14,11 @@ from typing import Any
 import click
 
 from . import __version__
-from .cli_display import (
-    console,
-    error_line,
-    out,
-    print_alignment,
-    print_composite,
-    print_import,
-    print_info,
-    print_matches,
-    print_simulate,
-    progress_bar,
-    stage_progress,
-)
-from .cli_options import FIT, IMPORT, LEVELS, MARKERS_MAP, SIMULATE, SYNTH, PathArg, output_option
-from .config import COMMAND_DEFAULTS
+from . import cli_display as show
+from .cli_options import BATCH, EVALUATE, FIND_PRIOR, FIT, IMPORT, LEVELS, MARKERS_MAP, SIMULATE, SYNTH, PathArg, output_option
 from .errors import CelproxyError, Interrupted, describe_error
 from .io.importers import IMPORTERS
 from .synth import SynthOptions
-
-
-def _raise_interrupted(signum, _frame) -> None:
-    raise Interrupted(signum)
 
 
 class _Group(click.Group):
@@ -45,17 +28,17 @@ class _Group(click.Group):
     def invoke(self, ctx: click.Context) -> Any:
         import signal
 
-        previous = signal.signal(signal.SIGTERM, _raise_interrupted)
+        previous = signal.signal(signal.SIGTERM, Interrupted.raise_for)
         try:
             return super().invoke(ctx)
         except (CelproxyError, OSError) as exc:
             if ctx.obj and ctx.obj.get("debug"):
                 raise
-            error_line(describe_error(exc))
+            show.error_line(describe_error(exc))
             ctx.exit(2)
         except (KeyboardInterrupt, Interrupted) as exc:
             signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
-            error_line(f"interrupted by {signal.Signals(signum).name}; nothing half-written was left behind")
+            show.error_line(f"interrupted by {signal.Signals(signum).name}; nothing half-written was left behind")
             ctx.exit(128 + int(signum))
         finally:
             signal.signal(signal.SIGTERM, previous)
@@ -92,7 +75,7 @@ def info(file: Path, as_json: bool, markers_map: Path | None) -> None:
     """
     from .io.describe import describe_file
 
-    print_info(describe_file(file, str(markers_map) if markers_map else None), as_json)
+    show.print_info(describe_file(file, str(markers_map) if markers_map else None), as_json)
 
 
 @main.command("import")
@@ -106,7 +89,7 @@ def import_(fmt: str, src: Path, output: Path, image_size, layout, category, for
     run = run_import(fmt, src, output, force=force, image_size=tuple(image_size) if image_size else None,
                      layout=None if layout == "auto" else layout,
                      category=int(category) if category and category.isdigit() else category, **options)
-    print_import(run)
+    show.print_import(run)
 
 
 @main.command()
@@ -117,8 +100,8 @@ def synth(clip: Path, view, output: Path, force: bool, markers_map, image_size, 
     from .commands.synth import run_synth
 
     options = SynthOptions(azimuth=view[0], elevation=view[1], image_size=tuple(image_size), **opts)
-    written = run_synth(clip, options, output, markers_map=markers_map, force=force, progress=progress_bar("writing frames"))
-    out.print(f"wrote {output}/: " + ", ".join(p.name for p in written))
+    written = run_synth(clip, options, output, markers_map=markers_map, force=force, progress=show.progress_bar("writing frames"))
+    show.out.print(f"wrote {output}/: " + ", ".join(p.name for p in written))
 
 
 @main.command()
@@ -135,8 +118,8 @@ def align(drawing: Path, prior_path: Path, output: Path, force: bool, **options)
     from .commands.align import align_command
 
     run = align_command(drawing, prior_path, output, force=force, **options)
-    print_alignment(run.alignment, run.relative_view)
-    out.print(f"wrote {output}/: camera.json, alignment.json")
+    show.print_alignment(run.alignment, run.relative_view)
+    show.out.print(f"wrote {output}/: camera.json, alignment.json")
 
 
 @main.command()
@@ -156,20 +139,18 @@ def solve(drawing: Path, prior_path: Path, output: Path, **options) -> None:
     from .commands.solve import run_solve
 
     t0 = time.perf_counter()
-    with console.status("solving") as status:  # shown in a terminal only, and gone when it ends
+    with show.console.status("solving") as status:  # shown in a terminal only, and gone when it ends
         run = run_solve(drawing, prior_path, output, progress=lambda text: status.update(f"{text} ({time.perf_counter() - t0:.0f} s)"),
                         **options)
     for line in run.lines:
-        out.print(line)
-    out.print(f"wrote {output}/: " + ", ".join(p.name for p in run.files))
+        show.out.print(line)
+    show.out.print(f"wrote {output}/: " + ", ".join(p.name for p in run.files))
 
 
 @main.command("find-prior")
 @click.argument("drawing", type=PathArg)
 @click.argument("library", type=PathArg)
-@click.option("--top", type=int, default=COMMAND_DEFAULTS.top, show_default=True, help="How many clips to list.")
-@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
-@click.option("--rebuild-index", is_flag=True, help="Read every BVH file again (and rewrite the index).")
+@FIND_PRIOR
 def find_prior(drawing: Path, library: Path, top: int, as_json: bool, rebuild_index: bool) -> None:
     """Search a folder of BVH clips for the segments that best match a drawn sequence.
 
@@ -179,22 +160,20 @@ def find_prior(drawing: Path, library: Path, top: int, as_json: bool, rebuild_in
     """
     from .commands.find_prior import run_find_prior
 
-    print_matches(*run_find_prior(drawing, library, top=top, rebuild=rebuild_index), as_json=as_json)
+    show.print_matches(*run_find_prior(drawing, library, top=top, rebuild=rebuild_index), as_json=as_json)
 
 
 @main.command()
-@click.option("-o", "--output", type=PathArg, default=Path("docs"), show_default=True, help="Folder for evaluation.md and figures/ (the repository's docs/).")
-@click.option("--quick", is_flag=True, help="A short run (fewer priors, settings and frame counts; about a minute).")
-@click.option("--data", "data_dir", type=PathArg, help="The shared data folder (default ../shared/data).")
+@EVALUATE
 def evaluate(output: Path, quick: bool, data_dir: Path | None) -> None:
     """Measure the proxies on real motion capture and a real drawing (the paper's Section 5, robustness
     sweeps, speed) and regenerate OUTPUT/evaluation.md with its figures."""
     from .evaluate import run_evaluation
 
-    res = run_evaluation(output, quick=quick, data_dir=data_dir, progress=lambda line: console.print(line))
-    out.print(f"wrote {res['markdown']} and {len(res['figures'])} figures in {res['seconds']:.0f} s")
+    res = run_evaluation(output, quick=quick, data_dir=data_dir, progress=lambda line: show.console.print(line))
+    show.out.print(f"wrote {res['markdown']} and {len(res['figures'])} figures in {res['seconds']:.0f} s")
     for line in res.get("failures", []):
-        out.print(f"  note: {line}")
+        show.out.print(f"  note: {line}")
 
 
 @main.command()
@@ -212,11 +191,11 @@ def simulate(proxy: Path, recipe: str, samples: int, frames, no_render: bool, ou
     from .commands.options import parse_frames
     from .commands.simulate import run_simulate
 
-    prog, update = stage_progress()
+    prog, update = show.stage_progress()
     with prog:
         res = run_simulate(proxy, recipe, output, samples=samples, render=not no_render, frames=parse_frames(frames),
                            progress=update, **options)
-    print_simulate(res, samples)
+    show.print_simulate(res, samples)
 
 
 @main.command()
@@ -233,10 +212,25 @@ def composite(drawing: Path, sim_dir: Path, video: str, output: Path, force: boo
     """
     from .commands.composite import run_composite
 
-    prog, update = stage_progress()
+    prog, update = show.stage_progress()
     with prog:
         res = run_composite(drawing, sim_dir, output, video=video, progress=lambda d, n: update("composite", d, n), force=force)
-    print_composite(res)
+    show.print_composite(res)
+
+
+@main.command()
+@click.argument("shots", type=PathArg)
+@BATCH
+def batch(shots: Path, output: Path, scheduler: str | None, workers: int) -> None:
+    """Run the shots of SHOTS (a TOML shot list) on Dask: each solved, and simulated and composited if it
+    says so, into OUTPUT/NAME/; unchanged shots are skipped. Exit 1 when a shot failed. See docs/batch.md."""
+    from .commands.batch import run_batch
+
+    prog, update = show.stage_progress()
+    with prog:
+        res = run_batch(shots, output, scheduler=scheduler, workers=workers, progress=lambda d, n: update("shots", d, n))
+    show.print_batch(res)
+    sys.exit(1 if res.count("failed") else 0)
 
 
 @main.command()
@@ -245,13 +239,11 @@ def demo(output: Path, force: bool) -> None:
     """Run everything celproxy can do on the bundled sample (a synthetic drawn CMU walk and a CMU walk prior)."""
     from .commands.demo import run_demo
 
-    run_demo(output, out, progress_bar, force=force)
+    run_demo(output, show.out, show.progress_bar, force=force)
 
 
 from .annotate.cli import annotate  # noqa: E402  (the web app's command lives with the app)
 
 main.add_command(annotate)
-
-
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

@@ -14,7 +14,8 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
 __all__ = ["console", "out", "progress_bar", "stage_progress", "error_line", "print_info", "print_alignment",
-           "print_matches", "print_import", "print_simulate", "print_composite"]
+           "print_matches", "print_import", "print_simulate", "print_composite",
+           "print_batch"]
 
 #: Progress and errors go to stderr; results to stdout.
 console = Console(stderr=True, highlight=False)
@@ -166,3 +167,17 @@ def print_composite(res) -> None:
     out.print(f"composited {len(res.frames)} frames in {res.seconds_per_frame:.3f} s/frame; the drawing is behind an "
               f"element in {sum(res.behind_pixels)} pixels over the clip")
     out.print(f"wrote {res.out_dir}/: frame_NNNN.png, composite.json" + (f", {res.video.name}" if res.video else ""))
+
+
+def print_batch(res) -> None:
+    """``celproxy batch``: one line per shot, the counts, the summary files."""
+    for s in res.shots:
+        f = s.figures or {}
+        what = (f"reprojection max {f['reprojection_max_px']:.4f} px, prior RMS {f['prior_reprojection_rms_px']:.2f} px"
+                if s.status != "failed" and f.get("reprojection_max_px") is not None else (s.error or ""))
+        out.print(f"{s.name}: {s.status} ({s.seconds:.1f} s) {what}", markup=False)
+    out.print(f"{len(res.shots)} shots: {res.count('ok')} ok, {res.count('skipped')} skipped (unchanged), "
+              f"{res.count('failed')} failed in {res.seconds:.1f} s; wrote {res.summary[0]} and {res.summary[1]}")
+    if res.leftovers:
+        out.print(f"  note: temporary folders of killed runs remain: {', '.join(res.leftovers)} (safe to remove "
+                  "when no batch is running)")

@@ -12,7 +12,7 @@ import click
 from .config import COMMAND_DEFAULTS, DEFAULT_FOCAL_FACTOR, SETTINGS
 from .synth import SynthOptions
 
-__all__ = ["PathArg", "options", "output_option", "MARKERS_MAP", "FIT", "IMPORT", "SYNTH", "SIMULATE", "LEVELS"]
+__all__ = ["PathArg", "options", "output_option", "MARKERS_MAP", "FIT", "IMPORT", "SYNTH", "SIMULATE", "LEVELS", "BATCH", "EVALUATE", "FIND_PRIOR"]
 
 PathArg = click.Path(path_type=Path)
 _SYNTH = SynthOptions()
@@ -102,4 +102,22 @@ LEVELS = options(
     click.option("--pca-set", multiple=True, type=PathArg, metavar="CLIP",
                   help="Level 3: more clips of the activity for the PCA subspace (repeatable; the prior is always in it)."),
     click.option("--pca-dims", metavar="P|all", help=f"Level 3: subspace dimensions (default {SETTINGS.skeleton.pca_dims}; 'all': full space)."),
+)
+
+BATCH = options(
+    click.option("-o", "--output", type=PathArg, required=True, help="Folder of the shots' outputs, batch.json and batch.md."),
+    click.option("--scheduler", metavar="ADDRESS", help="A running Dask scheduler (tcp://host:8786); default: a local cluster."),
+    click.option("--workers", type=int, default=COMMAND_DEFAULTS.workers, show_default=True, help="Local cluster: worker processes."),
+)
+
+EVALUATE = options(
+    click.option("-o", "--output", type=PathArg, default=Path("docs"), show_default=True, help="Folder for evaluation.md and figures/ (the repository's docs/)."),
+    click.option("--quick", is_flag=True, help="A short run (fewer priors, settings and frame counts; about a minute)."),
+    click.option("--data", "data_dir", type=PathArg, help="The shared data folder (default ../shared/data)."),
+)
+
+FIND_PRIOR = options(
+    click.option("--top", type=int, default=COMMAND_DEFAULTS.top, show_default=True, help="How many clips to list."),
+    click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table."),
+    click.option("--rebuild-index", is_flag=True, help="Read every BVH file again (and rewrite the index)."),
 )

@@ -438,6 +438,8 @@ class CommandDefaults:
     top: int = 5
     #: ``demo``: what the demo simulates.
     demo_recipe: str = "skirt"
+    #: ``batch --workers``: local Dask worker processes (one thread each).
+    workers: int = 2
 
 
 COMMAND_DEFAULTS = CommandDefaults()

@@ -92,6 +92,11 @@ class Interrupted(BaseException):
         self.signum = int(signum)
         super().__init__(signal.Signals(self.signum).name)
 
+    @classmethod
+    def raise_for(cls, signum: int, _frame=None) -> None:
+        """A signal handler: raise :class:`Interrupted` for ``signum``."""
+        raise cls(signum)
+
 
 class BlenderError(CelproxyError, RuntimeError):
     """The Blender subprocess failed (its exit status and stderr are in the message)."""
