@@ -105,7 +105,7 @@ def _whole_sequence_lm(frame_block, x0: np.ndarray, smoothness: float) -> tuple[
     linear in the frames. Returns (ρ (F, 6), residual evaluations).
     """
     F = x0.shape[0]
-    frames = np.arange(F)
+    frames = None  # every frame (the windows frame_block built once)
     # the smoothness term is linear: smoothness · (D ⊗ I₆) x, D the (F−1) × F first difference
     D = sparse.diags([-np.ones(F - 1), np.ones(F - 1)], [0, 1], shape=(max(F - 1, 0), F))
     L = (smoothness ** 2) * sparse.kron(D.T @ D, sparse.identity(6), format="csr")
@@ -201,20 +201,28 @@ def estimate_camera(
     offsets = np.arange(-W, W + 1)
     wwin = np.where(offsets == 0, 1.0, weights.window_weight)
 
-    def frame_block(P: np.ndarray, frames: np.ndarray) -> np.ndarray:
-        """Residuals (len(frames), n_frame) of the given frames' windows under their own cameras."""
-        R = camera_rotation(P[:, 0], P[:, 1], P[:, 2])
-        t = -np.einsum("fab,fb->fa", R, P[:, 3:])
+    def window(frames: np.ndarray):
+        """The frames' windows: prior (n, W·M, 3), target (n, W·M, 2), weights (n, W·M, 1), 0 where unused."""
         js = frames[:, None] + offsets[None, :]
         valid = (js >= 0) & (js < F)
         js = np.clip(js, 0, F - 1)
-        Xc = np.einsum("fab,fwmb->fwma", R, prior[js]) + t[:, None, None, :]
-        h = Xc @ K.T
+        use = valid[:, :, None] & vis[js]  # (n, W, M)
+        wts = np.where(use, wwin[None, :, None], 0.0)
+        n = len(frames)
+        return prior[js].reshape(n, -1, 3), target[js].reshape(n, -1, 2), wts.reshape(n, -1, 1)
+
+    whole = window(np.arange(F))  # the whole sequence's windows, built once
+
+    def frame_block(P: np.ndarray, frames: np.ndarray | None) -> np.ndarray:
+        """Residuals (n, n_frame) of the given frames' windows (None: every frame) under their own cameras."""
+        R = camera_rotation(P[:, 0], P[:, 1], P[:, 2])
+        KR = K @ R  # (n, 3, 3): x ~ K (R X + t) = KR X − KR c
+        Xw, tw, ww = whole if frames is None else window(frames)
+        h = np.matmul(Xw - P[:, None, 3:], KR.transpose(0, 2, 1))  # (n, W·M, 3)
         z = h[..., 2:3]
         ok = z > 1e-6
         x = np.where(ok, h[..., :2] / np.where(ok, z, 1.0), 1e4)
-        use = (valid[:, :, None] & vis[js])[..., None]
-        r = np.where(use, (x - target[js]) * wwin[None, :, None, None], 0.0).reshape(len(frames), -1)
+        r = ((x - tw) * ww).reshape(len(P), -1)
         extra = np.stack([weights.ground * np.maximum(0.0, weights.mu - P[:, 4]), weights.roll * P[:, 2]], -1)
         return np.concatenate([weights.reprojection * r, extra], axis=1)
 
