@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import DATA, FIXTURES
+from conftest import DATA, FIXTURES, needs_data
 from PIL import Image
 
 from celproxy.errors import InputError
@@ -20,7 +20,6 @@ from celproxy.io.importers.charactergan import import_charactergan
 from celproxy.io.importers.coco import import_coco
 from celproxy.io.importers.openpose import LAYOUTS, import_openpose, track_person
 
-needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"shared real data not found at {DATA}")
 WATERCOLOR = DATA / "drawn" / "charactergan" / "Watercolor-Man"
 CHARACTERS = DATA / "drawn" / "animated-drawings" / "characters"
 

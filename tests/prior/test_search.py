@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DATA, MOCAP, ROOT
+from conftest import DATA, MOCAP, ROOT, needs_mocap
 
 from celproxy.core.drawing import DrawnSequence
 from celproxy.core.view import facing_track, facing_yaw
@@ -37,7 +37,6 @@ from celproxy.prior.search import PriorMatch, search_library
 from celproxy.synth import SynthOptions, make_scene
 
 SAMPLE = ROOT / "src" / "celproxy" / "data" / "sample"
-needs_mocap = pytest.mark.skipif(not MOCAP.exists(), reason="shared motion capture not found")
 
 WALKS = {"cmu-cgspeed/cmu_12_01_walk.bvh", "cmu-cgspeed/cmu_16_11_walk_veer_left.bvh",
          "cmu-cgspeed/cmu_131_01_mj_start_walk_stop.bvh", "cmu-cc/cmu_07_03_walk.bvh",
@@ -325,6 +324,7 @@ def test_library_errors(tmp_path):
     assert str(bad) in str(exc.value) and "a.bvh" in str(exc.value)
 
 
+@needs_mocap
 def test_find_prior_and_solve_from_a_library_cli(tmp_path):
     import json
     import shutil
