@@ -21,6 +21,7 @@ from .config import DEFAULT_LIMB_RADII
 from .core.camera import Camera, intrinsics, view_rotation
 from .core.drawing import DrawnSequence
 from .core.markers import LIMBS, MARKER_PARENT, Limb
+from .core.sampling import sample_frames
 from .core.view import facing_yaw, world_azimuth
 from .errors import InputError
 
@@ -113,12 +114,8 @@ def resample_markers(markers: np.ndarray, clip_fps: float, times: np.ndarray) ->
     resampled : (F, M, 3) float
     frames : (F,) float, the fractional clip frame of each time
     """
-    n = markers.shape[0]
-    s = np.clip(np.asarray(times, float) * clip_fps, 0, n - 1)
-    lo = np.floor(s).astype(int)
-    hi = np.minimum(lo + 1, n - 1)
-    w = (s - lo)[:, None, None]
-    return (1 - w) * markers[lo] + w * markers[hi], s
+    s = np.clip(np.asarray(times, float) * clip_fps, 0, markers.shape[0] - 1)
+    return sample_frames(markers, s), s
 
 
 def squash_and_stretch(points: np.ndarray, names: tuple[str, ...], amount: float, times: np.ndarray,

@@ -7,7 +7,8 @@ import importlib
 
 import pytest
 
-MODULES = ["celproxy.core.view", "celproxy.core.images", "celproxy.commands.options"]
+MODULES = ["celproxy.core.view", "celproxy.core.images", "celproxy.core.sampling", "celproxy.core.checks",
+           "celproxy.commands.options"]
 
 
 @pytest.mark.parametrize("name", MODULES)

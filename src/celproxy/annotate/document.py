@@ -58,19 +58,19 @@ def new_document(folder: Path, *, fps: float = 24.0, markers: list[str] | None =
 
     Raises InputError when the folder has no images or they differ in size.
     """
-    from PIL import Image
+    from ..io.images import image_size
 
     images = frame_images(folder)
     if not images:
         raise InputError(f"no frame images ({', '.join(IMAGE_SUFFIXES)}) in the folder", source=str(folder))
     size = None
     for i, p in enumerate(images):
-        with Image.open(p) as im:
-            if size is None:
-                size = im.size
-            elif im.size != size:
-                raise InputError(f"image is {im.size[0]}x{im.size[1]}, the first frame is {size[0]}x{size[1]}; "
-                                 "expected one size for the whole sequence", source=str(p), frame=i, field="image")
+        this = image_size(p, frame=i)
+        if size is None:
+            size = this
+        elif this != size:
+            raise InputError(f"image is {this[0]}x{this[1]}, the first frame is {size[0]}x{size[1]}; "
+                             "expected one size for the whole sequence", source=str(p), frame=i, field="image")
     if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
         raise InputError(f"expected a frame rate > 0, got {fps!r}", field="fps")
     return {

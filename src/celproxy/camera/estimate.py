@@ -28,6 +28,7 @@ from scipy.sparse.linalg import spsolve
 
 from ..config import CAMERA_WEIGHTS, DEFAULT_FOCAL_FACTOR, MIN_MARKERS, CameraWeights
 from ..core.camera import Camera, intrinsics, view_rotation
+from ..core.checks import Shapes
 from ..errors import EstimationError
 
 __all__ = ["CameraEstimate", "camera_rotation", "estimate_camera"]
@@ -177,9 +178,10 @@ def estimate_camera(
     EstimationError
         A frame (with its window) has too few drawn markers, or they are collinear.
     """
-    F, M = drawn.shape[:2]
-    if prior.shape != (F, M, 3):
-        raise ValueError(f"prior must be (F, M, 3) = ({F}, {M}, 3); got {prior.shape}")
+    shapes = Shapes()
+    shapes.check("drawn", drawn, "F, M, 2")
+    shapes.check("prior", prior, "F, M, 3")
+    F = shapes["F"]
     vis = ~np.isnan(drawn[..., 0])
     W = int(weights.window)
     _check_frames(vis, drawn, W)

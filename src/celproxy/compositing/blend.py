@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.checks import Shapes
 from ..core.images import as_float_image
 from .depth import COMPOSITE_SETTINGS, CompositeSettings, DrawingDepth, drawing_depth, drawing_layer, figure_from_segmentation
 
@@ -46,10 +47,10 @@ def depth_test(alpha: np.ndarray, eta_h: np.ndarray, depth_h: np.ndarray, depth_
     behind : (H, W) bool — the pixels where the drawing was put behind an element.
     """
     alpha = np.asarray(alpha, np.float32)
-    shape = alpha.shape
+    shapes = Shapes()
+    shapes.check("alpha", alpha, "H, W")
     for name, a in (("eta_h", eta_h), ("depth_h", depth_h), ("depth_r", depth_r)) + ((("eta_r", eta_r),) if eta_r is not None else ()):
-        if np.shape(a) != shape:
-            raise ValueError(f"depth_test: {name} must be {shape} like alpha; got {np.shape(a)}")
+        shapes.check(f"depth_test: {name}", a, "H, W")
     depth_r = np.asarray(depth_r, np.float32)
     with np.errstate(invalid="ignore"):
         nearer = np.asarray(depth_h, np.float32) < np.where(np.isnan(depth_r), np.float32(np.inf), depth_r)
@@ -142,11 +143,10 @@ def composite(
     layer = drawing_layer(image, settings)
     H, W = layer.alpha.shape
     b = as_float_image(beauty)
-    if b.shape[:2] != (H, W) or b.shape[2] != 4:
-        raise ValueError(f"beauty must be ({H}, {W}, 4) RGBA like the drawing; got {np.shape(beauty)}")
+    shapes = Shapes(H=H, W=W)
+    shapes.check("beauty (RGBA like the drawing)", b, "H, W, 4")
     eta_r_f = b[..., 3] if eta_r is None else as_float_image(eta_r)[..., 0]
-    if eta_r_f.shape != (H, W):
-        raise ValueError(f"eta_r must be ({H}, {W}); got {np.shape(eta_r)}")
+    shapes.check("eta_r", eta_r_f, "H, W")
     figure = None if segmentation is None else figure_from_segmentation(segmentation, settings)
     dd = drawing_depth(segments, depths, (H, W), figure=figure, alpha=layer.alpha, half_widths=half_widths,
                        settings=settings)

@@ -18,6 +18,7 @@ import numpy as np
 from dtaidistance import dtw, dtw_ndim
 
 from ..config import WARP_SETTINGS, WarpSettings
+from ..core.sampling import sample_frames
 from ..errors import EstimationError
 
 __all__ = ["TimeWarp", "FEATURE_MIN_VISIBLE", "PRIOR_OVERSAMPLING", "feature_columns", "normalised_pose",
@@ -89,10 +90,7 @@ def resample(points: np.ndarray, fps: float, rate: float) -> tuple[np.ndarray, n
     N = points.shape[0]
     n = max(int(np.floor((N - 1) / fps * rate)) + 1, 1)
     s = np.minimum(np.arange(n) * fps / rate, N - 1)
-    lo = np.floor(s).astype(int)
-    hi = np.minimum(lo + 1, N - 1)
-    w = (s - lo).reshape((-1,) + (1,) * (points.ndim - 1))
-    return (1 - w) * points[lo] + w * points[hi], s
+    return sample_frames(points, s), s
 
 
 def steps_for(settings: WarpSettings = WARP_SETTINGS, oversampling: int = PRIOR_OVERSAMPLING) -> tuple[int, int]:
@@ -265,10 +263,6 @@ def time_warp(
 
 
 def sample_prior(markers: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Prior markers at fractional clip frames, by linear interpolation. (N, M, 3) → (F, M, 3)."""
-    n = markers.shape[0]
-    t = np.clip(np.asarray(times, float), 0, n - 1)
-    lo = np.floor(t).astype(int)
-    hi = np.minimum(lo + 1, n - 1)
-    w = (t - lo)[:, None, None]
-    return (1 - w) * markers[lo] + w * markers[hi]
+    """The time-aligned prior: its markers at fractional clip frames (:func:`~celproxy.core.sampling.sample_frames`).
+    (N, M, 3) → (F, M, 3)."""
+    return sample_frames(markers, times)

@@ -26,6 +26,7 @@ from scipy.sparse.linalg import spsolve
 
 from ..config import POINT_WEIGHTS, PointWeights
 from ..core.camera import Camera
+from ..core.checks import Shapes
 from ..errors import EstimationError
 
 __all__ = ["AttachmentPoints", "attachment_system", "solve_attachment_points"]
@@ -126,9 +127,10 @@ def solve_attachment_points(drawn: np.ndarray, camera: Camera, prior: np.ndarray
     -------
     AttachmentPoints
     """
-    F, M = drawn.shape[:2]
-    if prior.shape != (F, M, 3):
-        raise ValueError(f"prior must be (F, M, 3) = ({F}, {M}, 3); got {prior.shape}")
+    shapes = Shapes()
+    shapes.check("drawn", drawn, "F, M, 2")
+    shapes.check("prior", prior, "F, M, 3")
+    F, M = shapes["F"], shapes["M"]
     A, b = attachment_system(drawn, camera, prior, weights)
     AtA = (A.T @ A).tocsc()
     X = spsolve(AtA, A.T @ b)

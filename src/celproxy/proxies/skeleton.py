@@ -29,6 +29,7 @@ from ..core.camera import view_rotation
 from ..core.markers import LIMBS, ResolvedProfile
 from ..core.motion import Motion, forward_kinematics
 from ..core.rotations import rotation_y
+from ..core.sampling import frame_weights, sample_frames
 from ..errors import EstimationError
 
 __all__ = ["Subspace", "pca_subspace", "bone_lengths", "solve_skeleton_markers", "sample_motion",
@@ -143,12 +144,8 @@ def solve_skeleton_markers(
 
 def sample_motion(motion: Motion, times: np.ndarray, fps: float) -> Motion:
     """The motion at fractional frames (root linear, rotations by normalised quaternion blending)."""
-    n = motion.n_frames
-    t = np.clip(np.asarray(times, float), 0, n - 1)
-    lo = np.floor(t).astype(int)
-    hi = np.minimum(lo + 1, n - 1)
-    w = t - lo
-    root = (1 - w)[:, None] * motion.root_translation[lo] + w[:, None] * motion.root_translation[hi]
+    lo, hi, w = frame_weights(times, motion.n_frames)
+    root = sample_frames(motion.root_translation, times)
     J = motion.skeleton.n_joints
     q0 = Rotation.from_matrix(motion.rotations[lo].reshape(-1, 3, 3)).as_quat().reshape(-1, J, 4)
     q1 = Rotation.from_matrix(motion.rotations[hi].reshape(-1, 3, 3)).as_quat().reshape(-1, J, 4)
@@ -158,7 +155,7 @@ def sample_motion(motion: Motion, times: np.ndarray, fps: float) -> Motion:
     rot = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(-1, J, 3, 3)
     jt = None
     if motion.joint_translations is not None:
-        jt = (1 - w)[:, None, None] * motion.joint_translations[lo] + w[:, None, None] * motion.joint_translations[hi]
+        jt = sample_frames(motion.joint_translations, times)
     return Motion(fps, motion.skeleton, root, rot, jt)
 
 
