@@ -55,12 +55,12 @@ def main(ctx: click.Context, debug: bool, allow_outside_images: bool) -> None:
     Attachment points, collision volumes and a skeleton for a drawn sequence, from 2D markers, a
     motion-capture prior and a guess of the artist's camera.
     """
-    ctx.ensure_object(dict)
-    ctx.obj["debug"] = debug
+    ctx.obj = {"debug": debug}
     if allow_outside_images:
         from .io.drawing_json import ALLOW_OUTSIDE_IMAGES
 
-        ALLOW_OUTSIDE_IMAGES.set(True)
+        token = ALLOW_OUTSIDE_IMAGES.set(True)
+        ctx.call_on_close(lambda: ALLOW_OUTSIDE_IMAGES.reset(token))  # in-process callers get it back
 
 
 @main.command()
