@@ -181,6 +181,12 @@ class ScanSettings:
     #: is too thin to trust (a stick figure's line, scanned as a filled figure).
     min_half_width: float = 2.0
     min_half_width_of_length: float = 0.02
+    #: Filled figures: where one side of a limb's end finds no edge at all (it lies against another
+    #: painted limb) and the other a clear one, take the limb as symmetric there (one-sided) ...
+    one_sided: bool = True
+    #: ... when that side's half-width is at least this fraction of the limb's length (limbs are 0.1-0.35
+    #: of their length wide; an axis along the figure's outline gives a fraction of that).
+    one_sided_min_of_length: float = 0.08
     #: At least this fraction of the stations of each side and end must find an edge.
     min_valid_fraction: float = 0.8
     #: The stations of one side and end disagree (an overlap) when their interquartile range exceeds

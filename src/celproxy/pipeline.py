@@ -455,6 +455,7 @@ def _limb_quads(drawing, names, images, masks, warnings,
             warnings.append("no images and no limb boxes: collision volumes use default radii")
         return out
     failures: dict[str, tuple[list[int], str]] = {}  # limb -> (frames, last reason)
+    one_sided: dict[str, int] = {}  # limb -> frames measured on one side only
     for i in range(F):
         if images[i] is None:
             continue
@@ -466,10 +467,15 @@ def _limb_quads(drawing, names, images, masks, warnings,
             if res.quad is not None:
                 out[res.limb][0][i] = res.quad
                 out[res.limb][1][i] = "scan"
+                if res.one_sided:
+                    one_sided[res.limb] = one_sided.get(res.limb, 0) + 1
             else:
                 frames, _ = failures.get(res.limb, ([], ""))
                 reason = (res.warning or "no edge found").removeprefix(f"{res.limb}: ")
                 failures[res.limb] = (frames + [i], reason)
     for limb, (frames, reason) in failures.items():
         warnings.append(f"{limb}: limb-width scan failed in {len(frames)} frame(s) ({reason})")
+    for limb, n in one_sided.items():
+        warnings.append(f"{limb}: width measured on one side in {n} frame(s) (the other side lies against more "
+                        "paint; taken as symmetric)")
     return out

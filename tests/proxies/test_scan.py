@@ -260,12 +260,29 @@ def test_watercolor_man_matches_hand_measurements(frame):
 
 
 @needs_drawn
-def test_watercolor_man_arm_over_the_torso_fails():
+def test_watercolor_man_arm_over_the_torso():
+    """Both upper arms lie over the shirt in 0001: one side of each scan runs into the torso's paint.
+    The left arm is marked along its outline (its one clear side is far narrower than an arm): refused.
+    The right arm's clear side is measured and taken as symmetric (one-sided): within 25 % of the
+    hand-measured width of the arm where it is clear of the torso (0020)."""
     img, pts = watercolor("0001.jpg")
     scans = {s.limb: s for s in scan_limbs(img, pts)}
-    # both upper arms lie over the shirt: one side of the scan runs into the torso's paint
-    for limb in ("l_upper_arm", "r_upper_arm"):
-        assert scans[limb].quad is None and scans[limb].warning.startswith(limb + ": ")
+    left, right = scans["l_upper_arm"], scans["r_upper_arm"]
+    assert left.quad is None and left.warning.startswith("l_upper_arm: ")
+    assert right.one_sided and right.half_widths == pytest.approx(WATERCOLOR_HAND["0020.jpg", "l_upper_arm"], rel=0.25)
+
+
+def test_filled_limb_against_another_is_measured_on_its_clear_side():
+    """A painted thigh whose right side touches the other thigh's paint (no paper within reach there):
+    its left side is measured and the limb taken as symmetric; a line-art limb open on one side is not."""
+    a, d, n = _frame(A, B)
+    other = np.array([a - 23 * n, a + d - 21 * n, a + d - 140 * n, a - 140 * n])  # more paint, touching, past the cap
+    img = _render([(_limb_outline(A, B, _step(24, 22), _step(24, 22)), (120, 170, 40)), (other, (110, 160, 30))])
+    (s,) = scan_limbs(img, POINTS, limbs=FOREARM, style="filled")
+    assert s.warning is None and s.one_sided
+    assert s.half_widths == pytest.approx((24, 22), rel=0.15)
+    (both,) = scan_limbs(filled(_step(12, 8), _step(12, 8)), POINTS, limbs=FOREARM)
+    assert not both.one_sided
 
 
 @needs_drawn

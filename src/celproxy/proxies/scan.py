@@ -61,6 +61,8 @@ class LimbScan:
     half_widths : (near A, near B) pixels, each the mean of its two sides; None when the scan failed.
     warning : why the scan failed ("<limb>: <reason>"); None when it succeeded.
     stations : (t_A, t_B), the fractions of A→B where the quad's ends lie (where the half-widths hold).
+    one_sided : at an end, only one side had a clear edge (the other against another limb, or the scan
+        disagreeing there): the limb is taken as symmetric about its axis at that end.
     """
 
     limb: str
@@ -68,6 +70,7 @@ class LimbScan:
     half_widths: tuple[float, float] | None
     warning: str | None
     stations: tuple[float, float] | None = None
+    one_sided: bool = False
 
 
 # ---------------------------------------------------------------------------------------------
@@ -261,7 +264,7 @@ def _spread(span: tuple[float, float], k: int) -> np.ndarray:
 
 
 def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outside: float,
-              image_side: float, settings: ScanSettings) -> LimbScan:
+              image_side: float, settings: ScanSettings, filled: bool = False) -> LimbScan:
     d = b - a
     length = float(np.hypot(*d))
     if length < settings.min_length:
@@ -285,7 +288,9 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
 
     side_name = ("left", "right")
     end_name = (limb.start, limb.end)
-    values = np.zeros((2, 2))
+    values = np.full((2, 2), np.nan)
+    reasons: dict[tuple[int, int], str] = {}
+    against = np.zeros((2, 2), bool)  # no edge at all on that side: the limb lies against more paint
     for s in range(2):
         for j in range(2):
             v = dist[s, j]
@@ -293,21 +298,40 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
             valid = np.isfinite(v) & ~at_axis
             if valid.sum() < settings.min_valid_fraction * k:
                 if at_axis.sum() >= np.isnan(v).sum():
-                    why = ("edge at the axis (a limb drawn as a single line, a marker off the figure, "
-                           f"or a line across the limb) on the {side_name[s]} near {end_name[j]}")
+                    reasons[s, j] = ("edge at the axis (a limb drawn as a single line, a marker off the figure, "
+                                     f"or a line across the limb) on the {side_name[s]} near {end_name[j]}")
                 else:
-                    why = f"no edge within {cap:.0f} px on the {side_name[s]} near {end_name[j]}"
-                return LimbScan(limb.name, None, None, f"{limb.name}: {why}", stations)
+                    reasons[s, j] = f"no edge within {cap:.0f} px on the {side_name[s]} near {end_name[j]}"
+                    against[s, j] = True
+                continue
             good = v[valid]
             med = float(np.median(good))
             q1, q3 = np.percentile(good, [25, 75])
             if q3 - q1 > settings.max_spread * med + settings.spread_slack:
-                return LimbScan(limb.name, None, None,
-                                f"{limb.name}: stations disagree on the {side_name[s]} near {end_name[j]} "
-                                f"({np.min(good):.0f}–{np.max(good):.0f} px; an overlap?)",
-                                stations)
+                reasons[s, j] = (f"stations disagree on the {side_name[s]} near {end_name[j]} "
+                                 f"({np.min(good):.0f}–{np.max(good):.0f} px; an overlap?)")
+                continue
             values[s, j] = med
-    for j in range(2):
+    both = ~np.isnan(values).any(axis=0)  # (end,): both sides measured
+    one_sided = False
+    if reasons:
+        # a limb against another (the thighs at the crotch, a leg against the hip) shows one clear side:
+        # where one side of an end finds no edge at all and the other a clear one, the limb is taken as
+        # symmetric there (not where a side's stations disagree or meet a line: an overlap, a stroke)
+        unmeasured = np.isnan(values)
+        # line art draws every limb's outline, so an open side there is no limb against another; and a
+        # side much narrower than the limb's length puts the axis at the figure's edge, not its middle
+        # (an arm over the torso, marked along its outline), where symmetry would halve the width
+        measured = np.where(unmeasured, -np.inf, values).max(axis=0)  # (end,) the wider measured side
+        narrow = measured < settings.one_sided_min_of_length * length
+        if (not (settings.one_sided and filled) or unmeasured.all(axis=0).any() or (unmeasured & ~against).any()
+                or (narrow & unmeasured.any(axis=0)).any()):
+            return LimbScan(limb.name, None, None, f"{limb.name}: {next(iter(reasons.values()))}", stations)
+        for j in range(2):
+            if unmeasured[:, j].any():
+                values[:, j] = measured[j]
+        one_sided = True
+    for j in np.flatnonzero(both):
         lo_side, hi_side = np.sort(values[:, j])
         if hi_side > settings.max_side_ratio * lo_side + settings.spread_slack:
             return LimbScan(limb.name, None, None,
@@ -328,7 +352,7 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
         c_b - values[1, 1] * n,
         c_a - values[1, 0] * n,
     ])
-    return LimbScan(limb.name, quad, (float(half[0]), float(half[1])), None, stations)
+    return LimbScan(limb.name, quad, (float(half[0]), float(half[1])), None, stations, one_sided)
 
 
 def scan_limbs(
@@ -372,4 +396,4 @@ def scan_limbs(
             style = "line"  # every axis outside the image: nothing will be found anyway
     field, outside = _edge_field(img, m, style, settings)
     side = float(max(h, w))
-    return [_scan_one(lb, a, b, field, outside, side, settings) for lb, a, b in todo]
+    return [_scan_one(lb, a, b, field, outside, side, settings, style == "filled") for lb, a, b in todo]
