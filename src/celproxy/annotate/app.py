@@ -6,6 +6,8 @@ Endpoints (all JSON unless said; errors are ``{"error", "source", "frame", "fiel
 GET  /                the page
 GET  /static/...      the page's modules, styles and vendored three.js
 GET  /files/PATH      a file inside the served folder (frame images, ``celproxy-out/proxy.glb``)
+GET  /outside?path=P  an image or segmentation the drawing lists outside the served folder (allow-listed
+                      at start-up; ``session.outside`` says which, and why any is refused)
 GET  /api/session     what is open: drawing, prior, output folder, limbs, keys of the format
 GET  /api/drawing     the drawing document (``celproxy.drawing`` v1)
 PUT  /api/frames      ``{"frames": {"<i>": {"points", "boxes"}}, "overwrite": false}``: replace frames,
@@ -42,7 +44,7 @@ from ..io.atomic import atomic_write_json
 from ..io.jsonfile import load_json, parse_json
 from .document import DiskConflict, DrawingStore, check_view, view_sidecar
 from .guard import Guard
-from .paths import OutsideRoot, relative_to_root, resolve_inside
+from .paths import OutsideRoot, listed_outside, relative_to_root, resolve_inside
 from .review import prior_payload, review_payload, scan_frame
 from .solver import SolveJob, solve_work
 
@@ -104,6 +106,7 @@ def create_app(root: Path, drawing_path: Path, prior: Path | None = None, *, fps
     if relative_to_root(root, drawing_path.parent) is None:
         raise InputError("the drawing must lie inside the served folder", source=str(drawing_path))
     store = DrawingStore.open(drawing_path, fps=fps, markers=markers)
+    outside = listed_outside(root, drawing_path.parent, store.document())  # the allow-list, resolved once
     out_dir = drawing_path.parent / OUTPUT_DIR
     sidecar = view_sidecar(drawing_path)
     job = SolveJob()
@@ -138,6 +141,16 @@ def create_app(root: Path, drawing_path: Path, prior: Path | None = None, *, fps
             return JSONResponse({"error": "not found"}, status_code=404)
         return FileResponse(path, headers={"Cache-Control": "no-cache"})
 
+    async def outside_file(request: Request):
+        listed = request.query_params.get("path", "")
+        if listed not in outside:
+            return JSONResponse({"error": "path refused: not a file the drawing lists outside the served folder"},
+                                status_code=403)
+        path, why = outside[listed]
+        if path is None or not path.is_file():
+            return JSONResponse({"error": f"{listed}: {why or 'no such file'}"}, status_code=404)
+        return FileResponse(path, headers={"Cache-Control": "no-cache"})
+
     async def session(request: Request):
         return JSONResponse({
             "drawing": relative_to_root(root, drawing_path),
@@ -149,6 +162,7 @@ def create_app(root: Path, drawing_path: Path, prior: Path | None = None, *, fps
             "parents": MARKER_PARENT,
             "limbs": [{"name": lb.name, "start": lb.start, "end": lb.end} for lb in LIMBS],
             "max_body": max_body,
+            "outside": {k: why for k, (_, why) in outside.items()},
         })
 
     async def get_drawing(request: Request):
@@ -262,6 +276,7 @@ def create_app(root: Path, drawing_path: Path, prior: Path | None = None, *, fps
     routes = [
         Route("/", index),
         Route("/files/{path:path}", handle(files)),
+        Route("/outside", handle(outside_file)),
         Route("/api/session", handle(session)),
         Route("/api/drawing", handle(get_drawing)),
         Route("/api/frames", handle(put_frames), methods=["PUT"]),

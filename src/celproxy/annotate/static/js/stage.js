@@ -30,9 +30,17 @@ export class Stage {
     if (!src) return null;
     if (!this.images.has(src)) {
       const img = new Image();
+      const outside = (this.state.session && this.state.session.outside) || {};
+      img.dataset.src = src;
       img.onload = () => { img.dataset.ready = '1'; this.draw(); };
-      img.onerror = () => { img.dataset.failed = '1'; this.draw(); };
-      img.src = '/files/' + src.split('/').map(encodeURIComponent).join('/');
+      img.onerror = () => { img.dataset.failed = img.dataset.failed || 'the server did not send it'; this.draw(); };
+      if (src in outside && outside[src]) {
+        img.dataset.failed = outside[src];  // listed outside the folder, but refused: say why
+      } else if (src in outside) {
+        img.src = '/outside?path=' + encodeURIComponent(src);  // allow-listed at start-up
+      } else {
+        img.src = '/files/' + src.split('/').map(encodeURIComponent).join('/');
+      }
       this.images.set(src, img);
     }
     return this.images.get(src);
@@ -194,6 +202,9 @@ export class Stage {
     if (img && img.dataset.ready) {
       ctx.imageSmoothingEnabled = s < 2;
       ctx.drawImage(img, this.ox - 0.5 * s, this.oy - 0.5 * s, W * s, H * s);
+    } else if (img && img.dataset.failed) {
+      ctx.fillStyle = '#a00'; ctx.font = '13px sans-serif';
+      ctx.fillText(`cannot show ${img.dataset.src}: ${img.dataset.failed}`, this.ox + 8, this.oy + 20);
     }
     ctx.strokeStyle = '#555'; ctx.lineWidth = 1;
     ctx.strokeRect(this.ox - 0.5 * s, this.oy - 0.5 * s, W * s, H * s);
