@@ -9,42 +9,17 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 import click
 
 from . import __version__
 from . import cli_display as show
-from .cli_options import BATCH, EVALUATE, FIND_PRIOR, FIT, IMPORT, LEVELS, MARKERS_MAP, SIMULATE, SYNTH, PathArg, output_option
-from .errors import CelproxyError, Interrupted, describe_error
+from . import cli_options as opt
 from .io.importers import IMPORTERS
 from .synth import SynthOptions
 
 
-class _Group(click.Group):
-    """Turns celproxy's errors into one line and exit code 2 (tracebacks with ``--debug``); SIGINT and
-    SIGTERM into one line and exit code 130 or 143, after every clean-up ran."""
-
-    def invoke(self, ctx: click.Context) -> Any:
-        import signal
-
-        previous = signal.signal(signal.SIGTERM, Interrupted.raise_for)
-        try:
-            return super().invoke(ctx)
-        except (CelproxyError, OSError) as exc:
-            if ctx.obj and ctx.obj.get("debug"):
-                raise
-            show.error_line(describe_error(exc))
-            ctx.exit(2)
-        except (KeyboardInterrupt, Interrupted) as exc:
-            signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
-            show.error_line(f"interrupted by {signal.Signals(signum).name}; nothing half-written was left behind")
-            ctx.exit(128 + int(signum))
-        finally:
-            signal.signal(signal.SIGTERM, previous)
-
-
-@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=opt.Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--debug", is_flag=True, help="Show full tracebacks on errors.")
 @click.option("--allow-outside-images", is_flag=True, help="Let drawings name images outside their own folder (absolute paths, ../).")
 @click.version_option(__version__, prog_name="celproxy")
@@ -64,9 +39,9 @@ def main(ctx: click.Context, debug: bool, allow_outside_images: bool) -> None:
 
 
 @main.command()
-@click.argument("file", type=PathArg)
+@click.argument("file", type=opt.PathArg)
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
-@MARKERS_MAP
+@opt.MARKERS_MAP
 def info(file: Path, as_json: bool, markers_map: Path | None) -> None:
     """Describe a BVH clip, a drawing or a camera file.
 
@@ -80,8 +55,8 @@ def info(file: Path, as_json: bool, markers_map: Path | None) -> None:
 
 @main.command("import")
 @click.argument("fmt", metavar="FORMAT", type=click.Choice(list(IMPORTERS)))
-@click.argument("src", type=PathArg)
-@IMPORT
+@click.argument("src", type=opt.PathArg)
+@opt.IMPORT
 def import_(fmt: str, src: Path, output: Path, image_size, layout, category, force: bool, **options) -> None:
     """Turn annotations from another tool into a celproxy drawing (FORMAT: one of the choices)."""
     from .commands.importing import run_import
@@ -93,8 +68,8 @@ def import_(fmt: str, src: Path, output: Path, image_size, layout, category, for
 
 
 @main.command()
-@click.argument("clip", type=PathArg)
-@SYNTH
+@click.argument("clip", type=opt.PathArg)
+@opt.SYNTH
 def synth(clip: Path, view, output: Path, force: bool, markers_map, image_size, **opts) -> None:
     """Make a synthetic drawn sequence (line art, markers, camera, ground truth) from a BVH clip."""
     from .commands.synth import run_synth
@@ -105,10 +80,10 @@ def synth(clip: Path, view, output: Path, force: bool, markers_map, image_size, 
 
 
 @main.command()
-@click.argument("drawing", type=PathArg)
-@click.option("--prior", "prior_path", type=PathArg, required=True, help="The motion-capture prior (BVH).")
-@FIT
-@output_option()
+@click.argument("drawing", type=opt.PathArg)
+@click.option("--prior", "prior_path", type=opt.PathArg, required=True, help="The motion-capture prior (BVH).")
+@opt.FIT
+@opt.output_option()
 def align(drawing: Path, prior_path: Path, output: Path, force: bool, **options) -> None:
     """Fit the motion prior to a drawing: time warp (DTW), the view, and the camera.
 
@@ -123,12 +98,12 @@ def align(drawing: Path, prior_path: Path, output: Path, force: bool, **options)
 
 
 @main.command()
-@click.argument("drawing", type=PathArg)
-@click.option("--prior", "prior_path", type=PathArg, required=True,
+@click.argument("drawing", type=opt.PathArg)
+@click.option("--prior", "prior_path", type=opt.PathArg, required=True,
               help="The motion-capture prior (BVH), or a folder of BVH clips to choose it from (see find-prior).")
-@FIT
-@LEVELS
-@output_option()
+@opt.FIT
+@opt.LEVELS
+@opt.output_option()
 def solve(drawing: Path, prior_path: Path, output: Path, **options) -> None:
     """The whole chain: time warp, view, camera, attachment points, collision volumes, skeleton.
 
@@ -148,9 +123,9 @@ def solve(drawing: Path, prior_path: Path, output: Path, **options) -> None:
 
 
 @main.command("find-prior")
-@click.argument("drawing", type=PathArg)
-@click.argument("library", type=PathArg)
-@FIND_PRIOR
+@click.argument("drawing", type=opt.PathArg)
+@click.argument("library", type=opt.PathArg)
+@opt.FIND_PRIOR
 def find_prior(drawing: Path, library: Path, top: int, as_json: bool, rebuild_index: bool) -> None:
     """Search a folder of BVH clips for the segments that best match a drawn sequence.
 
@@ -164,7 +139,7 @@ def find_prior(drawing: Path, library: Path, top: int, as_json: bool, rebuild_in
 
 
 @main.command()
-@EVALUATE
+@opt.EVALUATE
 def evaluate(output: Path, quick: bool, data_dir: Path | None) -> None:
     """Measure the proxies on real motion capture and a real drawing (the paper's Section 5, robustness
     sweeps, speed) and regenerate OUTPUT/evaluation.md with its figures."""
@@ -177,9 +152,9 @@ def evaluate(output: Path, quick: bool, data_dir: Path | None) -> None:
 
 
 @main.command()
-@click.argument("proxy", type=PathArg)
-@SIMULATE
-@output_option()
+@click.argument("proxy", type=opt.PathArg)
+@opt.SIMULATE
+@opt.output_option()
 def simulate(proxy: Path, recipe: str, samples: int, frames, no_render: bool, output: Path, **options) -> None:
     """A Blender scene driven by the proxies of PROXY (a `celproxy solve` folder or its proxy.json).
 
@@ -199,10 +174,10 @@ def simulate(proxy: Path, recipe: str, samples: int, frames, no_render: bool, ou
 
 
 @main.command()
-@click.argument("drawing", type=PathArg)
-@click.argument("sim_dir", type=PathArg)
+@click.argument("drawing", type=opt.PathArg)
+@click.argument("sim_dir", type=opt.PathArg)
 @click.option("--video", type=click.Choice(["mp4", "gif", "none"]), default="mp4", show_default=True, help="Also write the frames as a video (H.264 MP4, or a GIF).")
-@output_option()
+@opt.output_option()
 def composite(drawing: Path, sim_dir: Path, video: str, output: Path, force: bool) -> None:
     """Composite SIM_DIR's renders (from `celproxy simulate`) onto DRAWING in correct depth order.
 
@@ -219,8 +194,8 @@ def composite(drawing: Path, sim_dir: Path, video: str, output: Path, force: boo
 
 
 @main.command()
-@click.argument("shots", type=PathArg)
-@BATCH
+@click.argument("shots", type=opt.PathArg)
+@opt.BATCH
 def batch(shots: Path, output: Path, scheduler: str | None, workers: int) -> None:
     """Run the shots of SHOTS (a TOML shot list) on Dask: each solved, and simulated and composited if it
     says so, into OUTPUT/NAME/; unchanged shots are skipped. Exit 1 when a shot failed. See docs/batch.md."""
@@ -234,7 +209,22 @@ def batch(shots: Path, output: Path, scheduler: str | None, workers: int) -> Non
 
 
 @main.command()
-@output_option(default=Path("celproxy-demo"))
+@click.argument("solve_dir", type=opt.PathArg)
+@opt.PREVIEW
+@opt.output_option()
+def preview(solve_dir: Path, output: Path, **options) -> None:
+    """Draw a solve over its drawing, frame by frame (volumes, skeleton by side, errors, a 3D view): PNGs and a video."""
+    from .commands.preview import run_preview
+
+    prog, update = show.stage_progress()
+    with prog:
+        res = run_preview(solve_dir, output, progress=lambda d, n: update("preview", d, n), **options)
+    show.out.print(f"wrote {output}/: {len(res.frames)} frames ({res.seconds_per_frame:.2f} s/frame)"
+                   + (f", {res.video.name}" if res.video else ""))
+
+
+@main.command()
+@opt.output_option(default=Path("celproxy-demo"))
 def demo(output: Path, force: bool) -> None:
     """Run everything celproxy can do on the bundled sample (a synthetic drawn CMU walk and a CMU walk prior)."""
     from .commands.demo import run_demo

@@ -6,13 +6,16 @@ Defaults and their help text come from :mod:`celproxy.config` (and :class:`celpr
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import click
 
+from .cli_display import error_line
 from .config import COMMAND_DEFAULTS, DEFAULT_FOCAL_FACTOR, SETTINGS
+from .errors import CelproxyError, Interrupted, describe_error
 from .synth import SynthOptions
 
-__all__ = ["PathArg", "options", "output_option", "MARKERS_MAP", "FIT", "IMPORT", "SYNTH", "SIMULATE", "LEVELS", "BATCH", "EVALUATE", "FIND_PRIOR"]
+__all__ = ["PathArg", "options", "output_option", "MARKERS_MAP", "FIT", "IMPORT", "SYNTH", "SIMULATE", "LEVELS", "BATCH", "EVALUATE", "FIND_PRIOR", "PREVIEW", "Group"]
 
 PathArg = click.Path(path_type=Path)
 _SYNTH = SynthOptions()
@@ -81,6 +84,29 @@ SYNTH = options(
 )
 
 
+class Group(click.Group):
+    """Turns celproxy's errors into one line and exit code 2 (tracebacks with ``--debug``); SIGINT and
+    SIGTERM into one line and exit code 130 or 143, after every clean-up ran."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        import signal
+
+        previous = signal.signal(signal.SIGTERM, Interrupted.raise_for)
+        try:
+            return super().invoke(ctx)
+        except (CelproxyError, OSError) as exc:
+            if ctx.obj and ctx.obj.get("debug"):
+                raise
+            error_line(describe_error(exc))
+            ctx.exit(2)
+        except (KeyboardInterrupt, Interrupted) as exc:
+            signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+            error_line(f"interrupted by {signal.Signals(signum).name}; nothing half-written was left behind")
+            ctx.exit(128 + int(signum))
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+
+
 def _recipe_help() -> str:
     from .blender.recipes import available
 
@@ -120,4 +146,9 @@ FIND_PRIOR = options(
     click.option("--top", type=int, default=COMMAND_DEFAULTS.top, show_default=True, help="How many clips to list."),
     click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table."),
     click.option("--rebuild-index", is_flag=True, help="Read every BVH file again (and rewrite the index)."),
+)
+
+PREVIEW = options(
+    click.option("--drawing", type=PathArg, help="The drawing the solve read (default: the one its report.json names)."),
+    click.option("--video", type=click.Choice(["mp4", "gif", "none"]), default="mp4", show_default=True, help="Also write the frames as a video."),
 )

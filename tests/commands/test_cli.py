@@ -89,7 +89,9 @@ def test_demo_runs(tmp_path):
     steps = ["prior", "drawing", "synth", "align", "solve"]
     if blender_available() or os.environ.get("CI"):  # CI installs Blender: the demo must simulate there
         steps.append("simulate")
+    steps.append("preview")
     assert [s["step"] for s in summary["steps"]] == steps
+    assert len(list((out / "preview").glob("preview_*.png"))) == 48
     if "simulate" in steps:
         import imageio_ffmpeg
 

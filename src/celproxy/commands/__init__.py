@@ -15,6 +15,7 @@ command             module                                 entry point
 ``solve``           :mod:`.solve`                          :func:`~.solve.run_solve`
 ``simulate``        :mod:`.simulate`                       :func:`~.simulate.run_simulate`
 ``composite``       :mod:`.composite`                      :func:`~.composite.run_composite`
+``preview``         :mod:`.preview`                        :func:`~.preview.run_preview`
 ``batch``           :mod:`.batch`                          :func:`~.batch.run_batch` (per shot :func:`~.batch.run_shot`)
 ``demo``            :mod:`.demo`                           :func:`~.demo.run_demo`
 ==================  =====================================  ===========================================
@@ -24,4 +25,4 @@ command             module                                 entry point
 :mod:`.options`.
 """
 
-__all__ = ["importing", "synth", "align", "find_prior", "solve", "simulate", "composite", "batch", "demo", "options"]
+__all__ = ["importing", "synth", "align", "find_prior", "solve", "simulate", "composite", "preview", "batch", "demo", "options"]

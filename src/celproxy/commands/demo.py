@@ -126,8 +126,16 @@ def run_demo(output: Path, console, progress: Callable, force: bool = False) -> 
         else:
             console.print("6. simulation skipped: Blender's bpy module is not installed (pip install -e '.[blender]', "
                           "Python 3.11)")
+        # 7. what the user got, to look at: the solve drawn over every frame
+        from .preview import run_preview
+
+        pv = run_preview(solve_dir, tmp / "preview", video="mp4")
+        console.print(f"7. preview: the proxies and the skeleton drawn over each frame with a 3D view beside it, "
+                      f"{pv.seconds_per_frame:.2f} s/frame; written to preview/ (preview_NNNN.png"
+                      + (f", {pv.video.name})" if pv.video else ")"))
+        summary["steps"].append({"step": "preview", "frames": len(pv.frames), "s_per_frame": pv.seconds_per_frame})
         atomic_write_json(tmp / "summary.json", summary)
     console.print(f"wrote {output}/: summary.json, synth/ (drawing.json, camera.json, truth.json, frames/), "
                   "align/ (camera.json, alignment.json), solve/ (proxy.json, proxy.glb, proxy.usda, skeleton.bvh, skeleton.glb, "
-                  "report.json, ...)" + wrote_sim)
+                  "report.json, ...)" + wrote_sim + ", preview/ (preview_NNNN.png, preview.mp4)")
     return summary

@@ -97,6 +97,7 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
         result = replace(result, proxy=replace(result.proxy, skeleton="skeleton.bvh"))
     view_d = view_to_dict(al, rel)
     report = report_to_dict(result, view=view_d)
+    report["drawing"] = str(Path(drawing_path).absolute())  # what `celproxy preview` draws over
     lines = summary_lines(result, rel)
     if run.derived:
         report["derived_markers"] = {m: list(pair) for m, pair in run.derived.items()}
