@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg import solveh_banded
 from scipy.sparse.linalg import spsolve
 
 from ..config import POINT_WEIGHTS, PointWeights
@@ -113,6 +114,34 @@ def attachment_system(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
     return A, np.concatenate(rhs)
 
 
+#: The normal equations are solved as a banded system when their half-bandwidth is at most this (the
+#: unknowns are ordered marker by marker and frame by frame, so the smoothness rows only reach the next
+#: frame: a half-bandwidth of 7 for 4 unknowns a frame), else by a sparse LU.
+MAX_BANDWIDTH = 64
+
+
+def _solve_normal(A: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
+    """The least-squares solution of A x = b through AᵀA x = Aᵀb.
+
+    AᵀA is symmetric positive definite and banded here, so a banded Cholesky (``scipy.linalg.
+    solveh_banded``, linear in the unknowns) replaces the general sparse LU; the two agree to rounding.
+    """
+    AtA = (A.T @ A).tocsr()
+    rhs = A.T @ b
+    coo = AtA.tocoo()
+    u = int(np.abs(coo.row - coo.col).max()) if coo.nnz else 0
+    if u > MAX_BANDWIDTH:
+        return spsolve(AtA.tocsc(), rhs)
+    n = AtA.shape[0]
+    ab = np.zeros((u + 1, n))
+    for k in range(u + 1):  # upper form: ab[u - k, j] = AtA[j - k, j]
+        ab[u - k, k:] = AtA.diagonal(k)
+    try:
+        return solveh_banded(ab, rhs, check_finite=False)
+    except np.linalg.LinAlgError:  # not positive definite in floating point: the general solve says more
+        return spsolve(AtA.tocsc(), rhs)
+
+
 def solve_attachment_points(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
                             weights: PointWeights = POINT_WEIGHTS) -> AttachmentPoints:
     """Solve level 1 in closed form: the 3D trajectories whose projections lie on the drawing.
@@ -132,8 +161,7 @@ def solve_attachment_points(drawn: np.ndarray, camera: Camera, prior: np.ndarray
     shapes.check("prior", prior, "F, M, 3")
     F, M = shapes["F"], shapes["M"]
     A, b = attachment_system(drawn, camera, prior, weights)
-    AtA = (A.T @ A).tocsc()
-    X = spsolve(AtA, A.T @ b)
+    X = _solve_normal(A, b)
     X = X.reshape(M, F, 4).transpose(1, 0, 2)
     if not np.isfinite(X).all() or np.any(np.abs(X[..., 3]) < 1e-9):
         raise EstimationError("attachment points: the system is singular")
