@@ -22,9 +22,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import sparse
+from scipy.linalg import solveh_banded
 from scipy.optimize import least_squares
-from scipy.sparse.linalg import spsolve
 
 from ..config import CAMERA_WEIGHTS, DEFAULT_FOCAL_FACTOR, MIN_MARKERS, CameraWeights
 from ..core.camera import Camera, intrinsics, view_rotation
@@ -94,22 +93,49 @@ LM_TOLERANCE = 1e-8
 LM_STEP = 1e-6
 
 
-def _whole_sequence_lm(frame_block, x0: np.ndarray, smoothness: float) -> tuple[np.ndarray, int]:
+def _banded(JtJ: np.ndarray, smoothness: float, lam: float) -> tuple[np.ndarray, np.ndarray]:
+    """The LM matrix blockdiag(JᵀJ) + smoothness² (DᵀD ⊗ I₆), damped by (1 + lam) on its diagonal, in
+    ``scipy.linalg.solveh_banded``'s upper form (7, 6F) — a frame's 6 × 6 block and the smoothness
+    coupling of a parameter with the same parameter of the next frame, 6 places on — and its diagonal."""
+    F = JtJ.shape[0]
+    n = 6 * F
+    ab = np.zeros((7, n))
+    s2 = smoothness ** 2
+    for k in range(6):  # within a frame's block: entries (a, a + k)
+        band = np.zeros((F, 6))
+        band[:, k:] = np.stack([JtJ[:, a - k, a] for a in range(k, 6)], axis=1) if k < 6 else 0.0
+        ab[6 - k] = band.ravel()  # ab[u − k, j] = H[j − k, j], j = 6 f + a
+    deg = np.full(F, 2.0)
+    deg[[0, -1]] = 1.0
+    if F == 1:
+        deg[:] = 0.0
+    diag = ab[6] + s2 * np.repeat(deg, 6)
+    ab[6] = diag * (1.0 + lam)
+    ab[0, 6:] = -s2  # H[j − 6, j]: the same parameter, one frame on
+    return ab, diag
+
+
+def _whole_sequence_lm(frame_block, x0: np.ndarray, smoothness: float, jacobian=None) -> tuple[np.ndarray, int]:
     """Minimise Σ_i ‖frame_block(ρ_i)‖² + smoothness² Σ_i ‖ρ_{i+1} − ρ_i‖² over all ρ (F, 6).
 
-    Levenberg–Marquardt with the exact sparse step. Why not scipy's ``least_squares``: its sparse
-    trust-region step is an inexact LSMR solve, which on this problem (residuals in pixels, a very weak
-    smoothness coupling) needs many more iterations as the sequence grows — time grew like frames²
-    (48 s at 2,000 frames). Here each frame's residuals depend on its own 6 parameters only, so the
-    Jacobian is 6 forward differences over all frames at once, and JᵀJ is block-tridiagonal (6 × 6
-    blocks from the frames, the smoothness coupling neighbours): one sparse direct solve per step,
-    linear in the frames. Returns (ρ (F, 6), residual evaluations).
+    Levenberg–Marquardt with the exact step. Why not scipy's ``least_squares``: its sparse trust-region
+    step is an inexact LSMR solve, which on this problem (residuals in pixels, a very weak smoothness
+    coupling) needs many more iterations as the sequence grows — time grew like frames² (48 s at 2,000
+    frames). Here each frame's residuals depend on its own 6 parameters only, so JᵀJ is block-diagonal
+    and the smoothness couples each parameter with the same one of the next frame: the system is banded
+    (half-bandwidth 6), solved by a banded Cholesky (``solveh_banded``), linear in the frames. The
+    Jacobian is ``jacobian(ρ) → (r, J)`` when given (exact), else 6 forward differences over all frames
+    at once. Returns (ρ (F, 6), residual evaluations).
     """
     F = x0.shape[0]
     frames = None  # every frame (the windows frame_block built once)
-    # the smoothness term is linear: smoothness · (D ⊗ I₆) x, D the (F−1) × F first difference
-    D = sparse.diags([-np.ones(F - 1), np.ones(F - 1)], [0, 1], shape=(max(F - 1, 0), F))
-    L = (smoothness ** 2) * sparse.kron(D.T @ D, sparse.identity(6), format="csr")
+
+    def smooth_grad(P):
+        g = np.zeros_like(P)
+        d = np.diff(P, axis=0)
+        g[:-1] -= d
+        g[1:] += d
+        return (smoothness ** 2) * g
 
     def cost_of(P, r):
         return float(np.sum(r ** 2) + (smoothness ** 2) * np.sum(np.diff(P, axis=0) ** 2))
@@ -118,23 +144,29 @@ def _whole_sequence_lm(frame_block, x0: np.ndarray, smoothness: float) -> tuple[
     r = frame_block(P, frames)
     cost = cost_of(P, r)
     nfev, lam = 1, 1e-3
-    rows = np.repeat(np.arange(6 * F).reshape(F, 6, 1), 6, axis=2)  # block-diagonal sparsity
-    cols = np.transpose(rows, (0, 2, 1))
     for _ in range(LM_MAX_ITERATIONS):
-        J = np.empty(r.shape + (6,))  # (F, n_frame, 6): each frame's block against its own ρ
-        for c in range(6):
-            h = LM_STEP * np.maximum(1.0, np.abs(P[:, c]))
-            Ph = P.copy()
-            Ph[:, c] += h
-            J[:, :, c] = (frame_block(Ph, frames) - r) / h[:, None]
-        nfev += 6
-        JtJ = np.einsum("fra,frb->fab", J, J)
-        g = np.einsum("fra,fr->fa", J, r).ravel() + L @ P.ravel()
-        H = sparse.csr_matrix((JtJ.ravel(), (rows.ravel(), cols.ravel())), shape=(6 * F, 6 * F)) + L
-        diag = np.maximum(H.diagonal(), 1e-12)
+        if jacobian is not None:
+            r, J = jacobian(P)
+            nfev += 1
+        else:
+            J = np.empty(r.shape + (6,))  # (F, n_frame, 6): each frame's block against its own ρ
+            for c in range(6):
+                h = LM_STEP * np.maximum(1.0, np.abs(P[:, c]))
+                Ph = P.copy()
+                Ph[:, c] += h
+                J[:, :, c] = (frame_block(Ph, frames) - r) / h[:, None]
+            nfev += 6
+        JtJ = np.matmul(J.transpose(0, 2, 1), J)  # (F, 6, 6)
+        g = (np.matmul(J.transpose(0, 2, 1), r[..., None])[..., 0] + smooth_grad(P)).ravel()
         improved = False
         while lam < 1e12:
-            step = spsolve((H + sparse.diags(lam * diag)).tocsc(), -g).reshape(F, 6)
+            ab, diag = _banded(JtJ, smoothness, lam)
+            ab[6] = np.maximum(ab[6], 1e-12 * (1.0 + lam))
+            try:
+                step = solveh_banded(ab, -g, check_finite=False).reshape(F, 6)
+            except np.linalg.LinAlgError:
+                lam *= 4.0
+                continue
             P_new = P + step
             r_new = frame_block(P_new, frames)
             nfev += 1
@@ -228,8 +260,44 @@ def estimate_camera(
         extra = np.stack([weights.ground * np.maximum(0.0, weights.mu - P[:, 4]), weights.roll * P[:, 2]], -1)
         return np.concatenate([weights.reprojection * r, extra], axis=1)
 
+    def frame_jacobian(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every frame's residuals (F, n_frame) and their Jacobian (F, n_frame, 6) against its own ρ.
+
+        Exact chain rule through the projection x = h₁₂ / h₃, h = K R (X − c): ∂h/∂c = −K R, and
+        ∂h/∂θ = K (∂R/∂θ)(X − c) with ∂R/∂θ by central differences of :func:`camera_rotation` (a 3 × 3
+        per frame: cheap, and exact to 1e-10 for these smooth functions of the angles).
+        """
+        Xw, tw, ww = whole
+        R = camera_rotation(P[:, 0], P[:, 1], P[:, 2])
+        KR = K @ R
+        d = Xw - P[:, None, 3:]  # (F, W·M, 3)
+        h = np.matmul(d, KR.transpose(0, 2, 1))
+        z = h[..., 2:3]
+        ok = z > 1e-6
+        zs = np.where(ok, z, 1.0)
+        x = np.where(ok, h[..., :2] / zs, 1e4)
+        scale = (weights.reprojection * ww * ok) / zs  # (F, W·M, 1): 0 where unused or behind the camera
+        r = (weights.reprojection * (x - tw) * ww).reshape(len(P), -1)
+        n_rep = r.shape[1]
+        J = np.zeros((len(P), n_rep + 2, 6))
+        eps = 1e-4  # degrees
+        for k in range(6):
+            if k < 3:
+                dP = np.zeros((len(P), 3))
+                dP[:, k] = eps
+                dR = (camera_rotation(*(P[:, :3] + dP).T) - camera_rotation(*(P[:, :3] - dP).T)) / (2 * eps)
+                dh = np.matmul(d, (K @ dR).transpose(0, 2, 1))  # ∂h/∂θ_k = K (∂R/∂θ_k)(X − c)
+            else:
+                dh = -KR[:, None, :, k - 3]  # ∂h/∂c = −K R
+            J[:, :n_rep, k] = ((dh[..., :2] - x * dh[..., 2:3]) * scale).reshape(len(P), -1)
+        below = weights.mu - P[:, 4]
+        extra = np.stack([weights.ground * np.maximum(0.0, below), weights.roll * P[:, 2]], -1)
+        J[:, n_rep, 4] = np.where(below > 0, -weights.ground, 0.0)
+        J[:, n_rep + 1, 2] = weights.roll
+        return np.concatenate([r, extra], axis=1), J
+
     if whole_sequence:
-        P, iters = _whole_sequence_lm(frame_block, x0, weights.smoothness)
+        P, iters = _whole_sequence_lm(frame_block, x0, weights.smoothness, jacobian=frame_jacobian)
     else:
         P = np.empty((F, 6))
         iters = 0
