@@ -18,6 +18,7 @@ __all__ = [
     "unit_cylinder",
     "unit_sphere",
     "tapered_cylinder",
+    "tapered_cylinders",
     "cylinder_polygons",
     "hold",
     "axis_rotations",
@@ -129,6 +130,18 @@ def cylinder_polygons(segments: int = 16) -> tuple[np.ndarray, np.ndarray]:
     start_cap = k[::-1]
     counts = np.array([4] * S + [S, S], dtype=np.int64)
     return counts, np.concatenate([quads, end_cap, start_cap]).astype(np.int64)
+
+
+def tapered_cylinders(a: np.ndarray, b: np.ndarray, radius: np.ndarray, rotation: np.ndarray,
+                      segments: int = 16) -> np.ndarray:
+    """:func:`tapered_cylinder`'s vertices for every frame at once: (F, 2S, 3) metres.
+
+    a, b : (F, 3) metres; radius : (F, 2) metres (r₁ at a, r₂ at b); rotation : (F, 3, 3), turning +Y
+    onto b − a.
+    """
+    ring = np.einsum("sj,fij->fsi", _ring(segments), np.asarray(rotation, float))  # (F, S, 3) in the world
+    r = np.asarray(radius, float)
+    return np.concatenate([a[:, None] + r[:, :1, None] * ring, b[:, None] + r[:, 1:, None] * ring], axis=1)
 
 
 def tapered_cylinder(

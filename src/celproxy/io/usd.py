@@ -33,7 +33,7 @@ from scipy.spatial.transform import Rotation
 
 from ..proxies.model import Proxy
 from .atomic import atomic_path
-from .meshes import axis_rotations, camera_to_world, cylinder_polygons, proxy_tracks, tapered_cylinder
+from .meshes import axis_rotations, camera_to_world, cylinder_polygons, proxy_tracks, tapered_cylinders
 
 __all__ = ["write_proxy_usda", "build_proxy_stage", "FILM_WIDTH_MM", "CYLINDER_SEGMENTS"]
 
@@ -69,10 +69,6 @@ def _constant_or_samples(attr: Usd.Attribute, values: np.ndarray) -> None:
 
 def _vec3d(v: np.ndarray) -> Gf.Vec3d:
     return Gf.Vec3d(*(float(x) for x in v))
-
-
-def _extent(points: np.ndarray) -> Vt.Vec3fArray:
-    return Vt.Vec3fArray([Gf.Vec3f(*(float(x) for x in points.min(axis=0))), Gf.Vec3f(*(float(x) for x in points.max(axis=0)))])
 
 
 def camera_lens(K: np.ndarray, image_size: tuple[int, int]) -> dict[str, float]:
@@ -128,11 +124,12 @@ def build_proxy_stage(proxy: Proxy) -> Usd.Stage:
             mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
             rot = Rotation.from_quat(axis_rotations(v.b - v.a)).as_matrix()
             pts_attr, ext_attr = mesh.CreatePointsAttr(), mesh.CreateExtentAttr()
+            verts = tapered_cylinders(v.a, v.b, v.radius, rot, CYLINDER_SEGMENTS).astype(np.float32)  # (F, 2S, 3)
+            ext = np.stack([verts.min(axis=1), verts.max(axis=1)], axis=1)  # (F, 2, 3)
             for i in range(F):
-                verts, _ = tapered_cylinder(v.a[i], v.b[i], v.radius[i, 0], v.radius[i, 1], CYLINDER_SEGMENTS, rot[i])
                 t = Usd.TimeCode(float(i))
-                pts_attr.Set(Vt.Vec3fArray.FromNumpy(verts.astype(np.float32)), t)
-                ext_attr.Set(_extent(verts), t)
+                pts_attr.Set(Vt.Vec3fArray.FromNumpy(verts[i]), t)
+                ext_attr.Set(Vt.Vec3fArray.FromNumpy(ext[i]), t)
             prim = mesh.GetPrim()
             prim.CreateAttribute("celproxy:start", Sdf.ValueTypeNames.String, custom=True).Set(v.start)
             prim.CreateAttribute("celproxy:end", Sdf.ValueTypeNames.String, custom=True).Set(v.end)
@@ -149,7 +146,8 @@ def build_proxy_stage(proxy: Proxy) -> Usd.Stage:
             sph = UsdGeom.Sphere.Define(stage, f"/proxy/spheres/{_name(s.marker, taken)}")
             _samples(sph.AddTranslateOp(), s.center, _vec3d)
             _samples(sph.CreateRadiusAttr(), s.radius, float)
-            _samples(sph.CreateExtentAttr(), s.radius, lambda r: _extent(np.array([[-r] * 3, [r] * 3])))
+            ext = (np.asarray(s.radius, np.float32)[:, None, None] * np.array([[-1.0] * 3, [1.0] * 3], np.float32))
+            _samples(sph.CreateExtentAttr(), ext, Vt.Vec3fArray.FromNumpy)
 
     cam = tr.camera
     ucam = UsdGeom.Camera.Define(stage, "/proxy/camera")
