@@ -115,29 +115,29 @@ def solve_skeleton_markers(
     pel = prior[:, root]  # (F, 3)
     rel_prior = prior - pel[:, None]
     pairs = list(lengths)
-    nb = len(pairs)
-    rows = 2 * M + 3 * M + nb
-    A = np.zeros((F, rows, 3 * M))
-    b = np.zeros((F, rows))
-    for j in range(M):
-        A[:, 2 * j:2 * j + 2, 3 * j:3 * j + 3] = weights.input * R2
-    b[:, :2 * M] = weights.input * (xm - (pel @ R2.T)[:, None]).reshape(F, -1)
-    o = 2 * M
-    A[:, o:o + 3 * M, :] = weights.prior * np.eye(3 * M)
-    b[:, o:o + 3 * M] = weights.prior * rel_prior.reshape(F, -1)
-    o += 3 * M
-    for k, (a, c) in enumerate(pairs):
+    V, mu = subspace.basis, subspace.mean  # (3M, P), (3M,)
+    P_dims = V.shape[1]
+    # The rows (paper §3.4.3): input u·R₂ X_j = u·(x^m_j − R₂ p), prior w·X = w·X̃, and per bone the
+    # linearised length s·2dᵀ(X_a − X_c) = s(L² + dᵀd). The normal equations of the subspace coefficients
+    # are assembled term by term (the input and prior rows are the same every frame), never as the
+    # stacked (F, rows, 3M) matrix: the same equations, in memory linear in the frames and small.
+    u, w = weights.input, weights.prior
+    Vm = V.reshape(M, 3, P_dims)
+    RV = np.einsum("ij,mjp->mip", R2, Vm).reshape(2 * M, P_dims)  # A_in V / u: (2M, P)
+    const = (u ** 2) * RV.T @ RV + (w ** 2) * V.T @ V  # (P, P)
+    b_in = (xm - (pel @ R2.T)[:, None]).reshape(F, -1)  # (F, 2M), without u
+    r_in = b_in - np.einsum("ij,mj->mi", R2, mu.reshape(M, 3)).reshape(-1)  # b_in − A_in μ / u
+    rhs = (u ** 2) * r_in @ RV + (w ** 2) * (rel_prior.reshape(F, -1) - mu) @ V  # (F, P)
+    lhs = np.broadcast_to(const, (F, P_dims, P_dims)).copy()
+    for a, c in pairs:
         L = lengths[(a, c)]
         d = prior[:, a] - prior[:, c]  # (F, 3)
-        s = weights.bone / (2 * max(L, 1e-6))
-        A[:, o + k, 3 * a:3 * a + 3] = s * 2 * d
-        A[:, o + k, 3 * c:3 * c + 3] = -s * 2 * d
-        b[:, o + k] = s * (L ** 2 + (d * d).sum(-1))
-    V, mu = subspace.basis, subspace.mean
-    AV = A @ V  # (F, rows, P)
-    rhs = b - A @ mu
-    lhs = np.einsum("frp,frq->fpq", AV, AV)
-    coef = np.linalg.solve(lhs, np.einsum("frp,fr->fp", AV, rhs)[..., None])[..., 0]
+        s_ = weights.bone / (2 * max(L, 1e-6))
+        row = 2 * s_ * d @ (Vm[a] - Vm[c])  # (F, P): this bone's row of A V
+        target = s_ * (L ** 2 + (d * d).sum(-1)) - 2 * s_ * (d * (mu[3 * a:3 * a + 3] - mu[3 * c:3 * c + 3])).sum(-1)
+        lhs += row[:, :, None] * row[:, None, :]
+        rhs += row * target[:, None]
+    coef = np.linalg.solve(lhs, rhs[..., None])[..., 0]
     X = (mu + coef @ V.T).reshape(F, M, 3) + pel[:, None]
     return X
 
