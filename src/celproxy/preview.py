@@ -18,13 +18,13 @@ import numpy as np
 
 from .core.markers import LIMBS
 
-__all__ = ["ERROR_BANDS_PX", "preview_frame"]
+__all__ = ["ERROR_BANDS_PX", "capsule_outline", "preview_frame"]
 
 #: Joint colours by distance to the drawn marker: green below the first, yellow below the second, red.
 ERROR_BANDS_PX = (3.0, 10.0)
 
 
-def _outline(a: np.ndarray, b: np.ndarray, ra: float, rb: float, n: int = 10) -> np.ndarray:
+def capsule_outline(a: np.ndarray, b: np.ndarray, ra: float, rb: float, n: int = 10) -> np.ndarray:
     """2D outline (K, 2) of a tapered capsule between image points a and b with radii ra, rb (pixels)."""
     d = b - a
     L = float(np.hypot(*d))
@@ -78,7 +78,7 @@ def preview_frame(image, names, drawn, points, camera, volumes=(), skeleton=None
             a, b = idx[start], idx[end]
             ra, rb = f * radius[0] / z1[a], f * radius[1] / z1[b]
             if np.isfinite([ra, rb, *x1[a], *x1[b]]).all():
-                o = _outline(x1[a], x1[b], ra, rb)
+                o = capsule_outline(x1[a], x1[b], ra, rb)
                 ax.plot(o[:, 0], o[:, 1], color="#9467bd", lw=0.8, alpha=0.9)
     if skeleton is not None:
         xs = camera.project(skeleton[None])[0]

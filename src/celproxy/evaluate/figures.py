@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 
+from ..preview import capsule_outline
+
 __all__ = ["png", "depth_per_frame", "depth_summary", "descriptor_plot", "subspace_plot", "sweep_plot",
            "drawn_overlay", "drawn_bones", "drawn_depth", "speed_plot"]
 
@@ -158,22 +160,6 @@ def sweep_plot(title: str, xlabel: str, xs: list, metrics: dict[str, list], clea
     return png(fig)
 
 
-def _capsule_outline(a: np.ndarray, b: np.ndarray, ra: float, rb: float, n: int = 10) -> np.ndarray:
-    """2D outline (K, 2) of a tapered capsule between image points a and b with radii ra, rb (pixels)."""
-    d = b - a
-    L = np.linalg.norm(d)
-    if not (np.isfinite(L) and L > 1e-6):
-        t = np.linspace(0, 2 * np.pi, 2 * n)
-        return a + ra * np.stack([np.cos(t), np.sin(t)], -1)
-    u = d / L
-    ang = math.atan2(u[1], u[0])
-    t1 = np.linspace(ang + np.pi / 2, ang + 3 * np.pi / 2, n)
-    t2 = np.linspace(ang - np.pi / 2, ang + np.pi / 2, n)
-    arc_a = a + ra * np.stack([np.cos(t1), np.sin(t1)], -1)
-    arc_b = b + rb * np.stack([np.cos(t2), np.sin(t2)], -1)
-    return np.concatenate([arc_a, arc_b, arc_a[:1]])
-
-
 def drawn_overlay(images, drawn, names, camera, proxy, skeleton_markers, layers: dict) -> bytes:
     """Every frame with the proxies drawn over it: collision volumes (outlines), the level-3 skeleton
     (near side orange, far side blue), level-1 points (red +) and the drawn markers (black dots)."""
@@ -208,7 +194,7 @@ def drawn_overlay(images, drawn, names, camera, proxy, skeleton_markers, layers:
             a, b = idx[v.start], idx[v.end]
             ra, rb = f[i] * v.radius[i, 0] / z1[i, a], f[i] * v.radius[i, 1] / z1[i, b]
             if np.isfinite(ra) and np.isfinite(rb):
-                o = _capsule_outline(pts1[i, a], pts1[i, b], ra, rb)
+                o = capsule_outline(pts1[i, a], pts1[i, b], ra, rb)
                 ax.plot(o[:, 0], o[:, 1], color="#9467bd", lw=0.6, alpha=0.8)
         for limb in LIMBS:
             if limb.start in idx and limb.end in idx:
