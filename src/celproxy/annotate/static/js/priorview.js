@@ -1,7 +1,7 @@
 // The artist's view (paper §3.1.3): the motion prior's pose under an orthographic camera at
 // (azimuth, elevation) relative to the character, with the drawn frame's markers laid over it
 // (centred and scaled to the same height) so the view can be turned until the two match.
-// Relative → the prior's world: world azimuth = relative + facing yaw + 180 (celproxy.tasks.run_align).
+// Relative → the prior's world: world azimuth = relative + facing yaw + 180 (celproxy.commands.align.run_align, celproxy.core.view.world_azimuth).
 import * as THREE from 'three';
 import { request } from './api.js';
 import { Viewer, note } from './viewer3d.js';
