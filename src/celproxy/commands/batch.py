@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
+from ..config import COMMAND_DEFAULTS
 from ..errors import CelproxyError, InputError, describe_error
 from ..io.shots import Shot, read_shots
 
@@ -182,7 +183,7 @@ def _summary_md(res: list[ShotOutcome], seconds: float, shots_file: Path) -> str
 
 
 def run_batch(shots_file: str | os.PathLike, out_dir: str | os.PathLike, *, scheduler: str | None = None,
-              workers: int = 2, progress: Callable[[int, int], None] | None = None) -> BatchResult:
+              workers: int = COMMAND_DEFAULTS.workers, progress: Callable[[int, int], None] | None = None) -> BatchResult:
     """Run every shot of ``shots_file`` into ``out_dir`` (see the module's docstring).
 
     ``scheduler``: the address of a running Dask scheduler (``tcp://host:8786``); None starts a
