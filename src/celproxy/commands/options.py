@@ -127,9 +127,15 @@ def _convert(value: str, kind, item: str):
             return False
         raise ValueError("true or false")
     if kind is int:
-        return int(value)
+        try:
+            return int(value)
+        except ValueError:
+            raise ValueError("a whole number") from None
     if kind is float:
-        return float(value)
+        try:
+            return float(value)
+        except ValueError:
+            raise ValueError("a number") from None
     if kind is str:
         return value
     raise ValueError(f"a {kind}")
