@@ -1,4 +1,4 @@
-"""The numeric core: cameras, views, forward kinematics, marker hierarchy."""
+"""celproxy.core.camera: projection, back-projection, static cameras, the view rotation."""
 
 from __future__ import annotations
 
@@ -6,11 +6,6 @@ import numpy as np
 import pytest
 
 from celproxy.core.camera import Camera, intrinsics, look_at, orthographic_project, view_rotation
-from celproxy.core.drawing import DrawnSequence
-from celproxy.core.markers import CHAINS, LIMBS, LOWER_BODY, MARKERS, UPPER_BODY, mirror_name, subset_parents
-from celproxy.core.motion import Motion
-from celproxy.core.rotations import euler_to_matrix, matrix_to_euler
-from celproxy.core.skeleton import Skeleton
 
 
 def random_camera(rng, F=4, size=(640, 480)):
@@ -85,47 +80,3 @@ def test_view_conventions():
     # positive elevation looks down
     assert view_rotation(0, 30)[2][1] < 0
 
-
-def test_forward_kinematics_small_chain():
-    skel = Skeleton(("root", "a", "b"), np.array([-1, 0, 1]), np.array([[0, 0, 0], [0, 1, 0], [0, 1, 0]]), np.zeros(3, bool))
-    rot = np.broadcast_to(np.eye(3), (2, 3, 3, 3)).copy()
-    rot[1, 1] = euler_to_matrix(np.array([0, 0, 90.0]), "XYZ")  # joint a turns 90° about Z in frame 1
-    m = Motion(30.0, skel, np.array([[0, 0, 0], [1, 0, 0.0]]), rot)
-    pos = m.joint_positions()
-    np.testing.assert_allclose(pos[0], [[0, 0, 0], [0, 1, 0], [0, 2, 0]], atol=1e-12)
-    np.testing.assert_allclose(pos[1], [[1, 0, 0], [1, 1, 0], [0, 1, 0]], atol=1e-12)
-    assert m.duration == pytest.approx(2 / 30)
-    assert m.slice(1).n_frames == 1
-
-
-def test_skeleton_rejects_bad_parents():
-    with pytest.raises(ValueError, match="parent must come before it"):
-        Skeleton(("r", "a"), np.array([-1, 1]), np.zeros((2, 3)), np.zeros(2, bool))
-
-
-def test_euler_round_trip_any_order():
-    rng = np.random.default_rng(4)
-    ang = rng.uniform(-80, 80, size=(50, 3))
-    for order in ("ZYX", "XYZ", "YXZ", "ZXY"):
-        R = euler_to_matrix(ang, order)
-        np.testing.assert_allclose(euler_to_matrix(matrix_to_euler(R, order, unwrap_axis=None), order), R, atol=1e-12)
-
-
-def test_marker_hierarchy():
-    assert len(MARKERS) == 21
-    assert subset_parents(["pelvis", "l_wrist", "l_shoulder"]) == [-1, 2, 0]
-    assert mirror_name("l_knee") == "r_knee" and mirror_name("head") == "head"
-    assert {"l_wrist", "head"} <= UPPER_BODY and "l_knee" in LOWER_BODY and not (UPPER_BODY & LOWER_BODY)
-    assert all(c[0] in ("pelvis", "neck") for c in CHAINS.values())
-    assert {l.name for l in LIMBS} >= {"torso", "l_forearm", "r_shin", "neck"}
-
-
-def test_drawn_sequence_visibility_and_checks():
-    pts = np.array([[[10, 20], [np.nan, np.nan]], [[11, 21], [30, 40]]], float)
-    seq = DrawnSequence(("pelvis", "head"), pts, (100, 80), 12)
-    assert seq.visible.tolist() == [[True, False], [True, True]]
-    assert seq.visibility_counts() == {"pelvis": 2, "head": 1}
-    with pytest.raises(ValueError, match="unknown marker name 'nose'"):
-        DrawnSequence(("nose",), np.zeros((1, 1, 2)), (10, 10), 12)
-    with pytest.raises(ValueError, match="no frames"):
-        DrawnSequence(("head",), np.zeros((0, 1, 2)), (10, 10), 12)
