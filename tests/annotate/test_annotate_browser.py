@@ -139,3 +139,45 @@ def test_the_page_refuses_a_lost_update(browser_tools, served_sample):
     saved = json.loads((work / "drawing.json").read_text())
     assert saved["frames"][0]["points"]["pelvis"] == pytest.approx(out["pagePelvis0"], abs=1e-3)  # the page's drawing
     assert saved["frames"][5]["points"]["pelvis"] != [11, 22]
+
+
+def test_images_outside_the_folder_show_in_the_page(browser_tools, tmp_path, sample_dir):
+    """A drawing written outside its images' folder, opened with --allow-outside-images: frame 0's image
+    (listed, outside) loads; frame 1's (a listed link) is refused and the page says why (issue 17)."""
+    import dataclasses
+
+    from celproxy.io.drawing_json import read_drawing, write_drawing
+
+    frames = tmp_path / "frames"
+    shutil.copytree(sample_dir / "frames", frames)
+    work = tmp_path / "work"
+    work.mkdir()
+    seq = read_drawing(sample_dir / "drawing.json")
+    images = [str(frames / Path(p).name) for p in seq.images]
+    os.symlink(images[1], tmp_path / "link.png")
+    images[1] = str(tmp_path / "link.png")
+    write_drawing(dataclasses.replace(seq, images=tuple(images)), work / "drawing.json")
+    proc = subprocess.Popen([sys.executable, "-m", "celproxy", "--allow-outside-images", "annotate",
+                             str(work / "drawing.json"), "--port", "0", "--no-browser"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    try:
+        line = proc.stdout.readline()
+        assert "http://127.0.0.1:" in line, (line, proc.stderr.read() if proc.poll() is not None else "")
+        url = line.split(" at ", 1)[1].split()[0]
+        res = subprocess.run([shutil.which("node"), str(ROOT / "tests" / "browser" / "outside_e2e.mjs"), url],
+                             capture_output=True, text=True, timeout=120, cwd=ROOT)
+    finally:
+        proc.terminate()
+        try:
+            proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+    assert res.stdout.strip(), res.stderr
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert out.get("error") is None, out
+    first, second = out["frames"]
+    assert first["ready"] and first["width"] == 512, out
+    assert not second["ready"] and second["failed"] == "it is a link", out
+    # the refused image is not a console error: the page says it in the canvas instead
+    assert out["console"] == [], out

@@ -1,0 +1,40 @@
+// A drawing whose images lie outside the served folder shows its frames (issue 17, item 2), and a listed
+// image that is refused says which and why. Usage: node tests/browser/outside_e2e.mjs URL
+// Prints one JSON object (what each frame's image did, the console problems); exits 1 on any failure.
+import { chromium } from 'playwright-core';
+
+const [url] = process.argv.slice(2);
+const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
+const ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--no-first-run', '--disable-background-networking',
+  '--disable-component-update', '--disable-sync'];
+const problems = [];
+const result = { console: problems };
+const browser = await chromium.launch({ executablePath: CHROMIUM, args: ARGS, headless: true });
+try {
+  const page = await browser.newPage({ viewport: { width: 1200, height: 800 } });
+  page.on('console', (m) => { if (m.type() === 'error') problems.push(`console: ${m.text()}`); });
+  page.on('pageerror', (e) => problems.push(`pageerror: ${e.message}`));
+  await page.goto(url);
+  await page.waitForSelector('body[data-ready="1"]', { timeout: 20000 });
+  // frame 0: an image outside the folder, allow-listed; frame 1: a listed link, refused
+  for (const i of [0, 1]) {
+    await page.evaluate((k) => window.celproxyAnnotate.stage.image(k), i);
+  }
+  await page.waitForFunction(() => {
+    const st = window.celproxyAnnotate.stage;
+    const a = st.image(0), b = st.image(1);
+    return (a.dataset.ready || a.dataset.failed) && (b.dataset.ready || b.dataset.failed);
+  }, null, { timeout: 15000 });
+  result.frames = await page.evaluate(() => [0, 1].map((k) => {
+    const img = window.celproxyAnnotate.stage.image(k);
+    return { ready: !!img.dataset.ready, failed: img.dataset.failed || null, width: img.naturalWidth };
+  }));
+  console.log(JSON.stringify(result));
+  await browser.close();
+  process.exit(problems.length ? 1 : 0);
+} catch (err) {
+  result.error = String(err && err.stack || err);
+  console.log(JSON.stringify(result));
+  await browser.close();
+  process.exit(1);
+}
