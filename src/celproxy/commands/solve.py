@@ -54,6 +54,7 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
     from ..io.outdir import check_output_folder, output_folder
     from ..io.proxy_json import report_to_dict, write_proxy
 
+    output = Path(output)
     levels = parse_levels(levels)
     points = parse_names(points) if isinstance(points, str) else points
     settings = parse_weights(weights)
