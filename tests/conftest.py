@@ -91,3 +91,24 @@ def other_walk():
     from celproxy.io.mocap import read_clip
 
     return read_clip(MOCAP / "cmu-cc" / "cmu_07_12_brisk_walk.bvh")
+
+
+@pytest.fixture
+def outside_drawing(tmp_path, sample_dir) -> tuple[Path, Path]:
+    """The sample's drawing written into ``tmp_path/work`` with its images in ``tmp_path/frames``,
+    outside the drawing's folder; frame 1's image is a link (``tmp_path/link.png``). Returns (the
+    drawing file, the frames folder)."""
+    import dataclasses
+
+    from celproxy.io.drawing_json import read_drawing, write_drawing
+
+    frames = tmp_path / "frames"
+    shutil.copytree(sample_dir / "frames", frames)
+    work = tmp_path / "work"
+    work.mkdir()
+    seq = read_drawing(sample_dir / "drawing.json")
+    images = [str(frames / Path(p).name) for p in seq.images]
+    os.symlink(images[1], tmp_path / "link.png")
+    images[1] = str(tmp_path / "link.png")
+    write_drawing(dataclasses.replace(seq, images=tuple(images)), work / "drawing.json")
+    return work / "drawing.json", frames

@@ -11,6 +11,7 @@ import os
 import shutil
 import subprocess
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -40,24 +41,18 @@ def browser_tools():
         pytest.skip(f"browser test tools not available: {why}")
 
 
-@pytest.fixture
-def served_sample(tmp_path, sample_dir):
-    """The bundled sample copied to a temporary folder, served by ``python -m celproxy.annotate``."""
-    work = tmp_path / "sample"
-    shutil.copytree(sample_dir, work)
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "celproxy.annotate", str(work / "drawing.json"), "--prior",
-         str(work / "prior_walk_06_01.bvh"), "--port", "0", "--no-browser"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
-    )
+@contextmanager
+def serve(args: list[str], cwd: Path):
+    """``python -m celproxy ARGS`` serving on a free port; yields its URL, and stops it afterwards."""
+    proc = subprocess.Popen([sys.executable, "-m", "celproxy", *args, "--port", "0", "--no-browser"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd)
     try:
         line = proc.stdout.readline()  # printed once the socket listens
         if "http://127.0.0.1:" not in line:
             proc.kill()
             _, err = proc.communicate(timeout=10)
             pytest.fail(f"the server did not start: {line!r} {err}")
-        url = line.split(" at ", 1)[1].split()[0]
-        yield url, work
+        yield line.split(" at ", 1)[1].split()[0]
     finally:
         proc.terminate()
         try:
@@ -65,6 +60,15 @@ def served_sample(tmp_path, sample_dir):
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.communicate()
+
+
+@pytest.fixture
+def served_sample(tmp_path, sample_dir):
+    """The bundled sample copied to a temporary folder, served by ``celproxy annotate``."""
+    work = tmp_path / "sample"
+    shutil.copytree(sample_dir, work)
+    with serve(["annotate", str(work / "drawing.json"), "--prior", str(work / "prior_walk_06_01.bvh")], tmp_path) as url:
+        yield url, work
 
 
 def test_annotate_in_browser(browser_tools, served_sample, tmp_path, sample_dir):
@@ -141,38 +145,13 @@ def test_the_page_refuses_a_lost_update(browser_tools, served_sample):
     assert saved["frames"][5]["points"]["pelvis"] != [11, 22]
 
 
-def test_images_outside_the_folder_show_in_the_page(browser_tools, tmp_path, sample_dir):
+def test_images_outside_the_folder_show_in_the_page(browser_tools, outside_drawing, tmp_path):
     """A drawing written outside its images' folder, opened with --allow-outside-images: frame 0's image
     (listed, outside) loads; frame 1's (a listed link) is refused and the page says why (issue 17)."""
-    import dataclasses
-
-    from celproxy.io.drawing_json import read_drawing, write_drawing
-
-    frames = tmp_path / "frames"
-    shutil.copytree(sample_dir / "frames", frames)
-    work = tmp_path / "work"
-    work.mkdir()
-    seq = read_drawing(sample_dir / "drawing.json")
-    images = [str(frames / Path(p).name) for p in seq.images]
-    os.symlink(images[1], tmp_path / "link.png")
-    images[1] = str(tmp_path / "link.png")
-    write_drawing(dataclasses.replace(seq, images=tuple(images)), work / "drawing.json")
-    proc = subprocess.Popen([sys.executable, "-m", "celproxy", "--allow-outside-images", "annotate",
-                             str(work / "drawing.json"), "--port", "0", "--no-browser"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
-    try:
-        line = proc.stdout.readline()
-        assert "http://127.0.0.1:" in line, (line, proc.stderr.read() if proc.poll() is not None else "")
-        url = line.split(" at ", 1)[1].split()[0]
+    drawing, _ = outside_drawing
+    with serve(["--allow-outside-images", "annotate", str(drawing)], tmp_path) as url:
         res = subprocess.run([shutil.which("node"), str(ROOT / "tests" / "browser" / "outside_e2e.mjs"), url],
                              capture_output=True, text=True, timeout=120, cwd=ROOT)
-    finally:
-        proc.terminate()
-        try:
-            proc.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.communicate()
     assert res.stdout.strip(), res.stderr
     out = json.loads(res.stdout.strip().splitlines()[-1])
     assert out.get("error") is None, out

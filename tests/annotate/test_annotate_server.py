@@ -441,23 +441,14 @@ def test_a_running_solve_says_what_it_is_doing(client, sample):
     assert seen & {"fitting", "solving", "writing"}, seen
 
 
-def test_images_outside_the_folder_are_served_when_the_drawing_lists_them(tmp_path, sample_dir):
+def test_images_outside_the_folder_are_served_when_the_drawing_lists_them(outside_drawing, sample_dir):
     """A drawing imported with -o outside its images' folder, opened with --allow-outside-images: the page
     gets exactly the listed files (issue 17, item 2); other paths outside stay refused, and a listed link
     is refused with its reason."""
-    from celproxy.io.drawing_json import allow_outside_images, read_drawing, write_drawing
+    from celproxy.io.drawing_json import allow_outside_images
 
-    frames = tmp_path / "frames"
-    shutil.copytree(sample_dir / "frames", frames)
-    work = tmp_path / "work"
-    work.mkdir()
-    seq = read_drawing(sample_dir / "drawing.json")
-    images = [str(frames / Path(p).name) for p in seq.images]
-    os.symlink(frames / Path(images[1]).name, tmp_path / "link.png")
-    images[1] = str(tmp_path / "link.png")
-    import dataclasses
-
-    write_drawing(dataclasses.replace(seq, images=tuple(images)), work / "drawing.json")
+    drawing, frames = outside_drawing
+    work = drawing.parent
     with allow_outside_images():
         c = TestClient(create_app(work, work / "drawing.json"), base_url=BASE)
     session = c.get("/api/session").json()
@@ -465,7 +456,7 @@ def test_images_outside_the_folder_are_served_when_the_drawing_lists_them(tmp_pa
     first, second = doc["frames"][0]["image"], doc["frames"][1]["image"]
     assert session["outside"][first] is None and session["outside"][second] == "it is a link"
     r = c.get("/outside", params={"path": first})
-    assert r.status_code == 200 and r.content == (frames / Path(images[0]).name).read_bytes()
+    assert r.status_code == 200 and r.content == (frames / Path(first).name).read_bytes()
     assert c.get("/outside", params={"path": second}).status_code == 404
     assert c.get("/outside", params={"path": "../../etc/passwd"}).status_code == 403
     assert c.get("/outside", params={"path": str(sample_dir / "drawing.json")}).status_code == 403

@@ -3,17 +3,14 @@
 // Places a marker by clicking, goes to the next frame, copies forward, drags a marker, undoes and
 // redoes it, reloads, runs the solve and screenshots the review. Prints one JSON object: the
 // expected image coordinates (from the click positions and the canvas transform) and the console
-// errors; exits 1 on any failure. The Python test (tests/test_annotate_browser.py) checks the file.
-import { chromium } from 'playwright-core';
+// errors; exits 1 on any failure. The Python test (tests/annotate/test_annotate_browser.py) checks the file.
+import { launch } from './launch.mjs';
 import path from 'node:path';
 
 const [url, outDir] = process.argv.slice(2);
-const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
-const ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-  '--disable-background-networking', '--disable-component-update', '--disable-sync'];
 
 const problems = [];
-const browser = await chromium.launch({ executablePath: CHROMIUM, args: ARGS, headless: true });
+const browser = await launch();
 const result = { expected: {}, console: problems, steps: [] };
 try {
   const page = await browser.newPage({ viewport: { width: 1400, height: 860 } });

@@ -2,16 +2,13 @@
 // page's next save is refused (409) with a message that offers reload or overwrite; overwrite writes
 // the page's drawing. Usage: node tests/browser/conflict_e2e.mjs URL DRAWING_JSON
 // Prints one JSON object (the message shown, the console problems); exits 1 on any failure.
-import { chromium } from 'playwright-core';
+import { launch } from './launch.mjs';
 import fs from 'node:fs';
 
 const [url, drawingPath] = process.argv.slice(2);
-const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
-const ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--no-first-run', '--disable-background-networking',
-  '--disable-component-update', '--disable-sync'];
 const problems = [];
 const result = { console: problems };
-const browser = await chromium.launch({ executablePath: CHROMIUM, args: ARGS, headless: true });
+const browser = await launch();
 try {
   const page = await browser.newPage({ viewport: { width: 1400, height: 860 } });
   page.on('console', (m) => { if (m.type() === 'error' && !m.text().includes('409')) problems.push(`console: ${m.text()}`); });

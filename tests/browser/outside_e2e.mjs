@@ -1,15 +1,12 @@
 // A drawing whose images lie outside the served folder shows its frames (issue 17, item 2), and a listed
 // image that is refused says which and why. Usage: node tests/browser/outside_e2e.mjs URL
 // Prints one JSON object (what each frame's image did, the console problems); exits 1 on any failure.
-import { chromium } from 'playwright-core';
+import { launch } from './launch.mjs';
 
 const [url] = process.argv.slice(2);
-const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
-const ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--no-first-run', '--disable-background-networking',
-  '--disable-component-update', '--disable-sync'];
 const problems = [];
 const result = { console: problems };
-const browser = await chromium.launch({ executablePath: CHROMIUM, args: ARGS, headless: true });
+const browser = await launch();
 try {
   const page = await browser.newPage({ viewport: { width: 1200, height: 800 } });
   page.on('console', (m) => { if (m.type() === 'error') problems.push(`console: ${m.text()}`); });

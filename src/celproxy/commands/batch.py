@@ -88,11 +88,12 @@ def shot_inputs(shot: Shot) -> list[Path]:
     return files
 
 
-def shot_hash(shot: Shot) -> str:
-    """The content hash of a shot: its settings, celproxy's version and its inputs' bytes (SHA-256)."""
+def shot_hash(shot: Shot, inputs: list[Path] | None = None) -> str:
+    """The content hash of a shot: its settings, celproxy's version and its inputs' bytes (SHA-256).
+    ``inputs``: :func:`shot_inputs` of the shot when the caller has them."""
     h = hashlib.sha256()
     h.update(json.dumps({"celproxy": __version__, "settings": shot.settings()}, sort_keys=True).encode())
-    for f in shot_inputs(shot):
+    for f in shot_inputs(shot) if inputs is None else inputs:
         h.update(str(f.name).encode() + b"\0")
         if f.is_file():
             with open(f, "rb") as fh:
@@ -214,7 +215,7 @@ def run_batch(shots_file: str | os.PathLike, out_dir: str | os.PathLike, *, sche
         check_not_input(out_dir, inputs)
         try:
             check_not_input(out_dir / shot.name, inputs)
-            digest = shot_hash(shot)
+            digest = shot_hash(shot, inputs)
         except (CelproxyError, OSError) as exc:
             outcomes[shot.name] = ShotOutcome(shot.name, "failed", 0.0, describe_error(exc))
             continue
