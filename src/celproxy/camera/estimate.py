@@ -247,18 +247,27 @@ def estimate_camera(
 
     whole = window(np.arange(F))  # the whole sequence's windows, built once
 
+    def project(P: np.ndarray, win):
+        """The windows ``win`` (from :func:`window`) under the cameras ρ = P: K R, X − c, h = K R (X − c),
+        its depth's safe divisor, the mask of points in front, the pixels x (1e4 behind the camera)."""
+        Xw = win[0]
+        KR = K @ camera_rotation(P[:, 0], P[:, 1], P[:, 2])  # (n, 3, 3): x ~ K (R X + t) = KR (X − c)
+        d = Xw - P[:, None, 3:]  # (n, W·M, 3)
+        h = np.matmul(d, KR.transpose(0, 2, 1))
+        ok = h[..., 2:3] > 1e-6
+        zs = np.where(ok, h[..., 2:3], 1.0)
+        return KR, d, zs, ok, np.where(ok, h[..., :2] / zs, 1e4)
+
+    def extra_rows(P: np.ndarray) -> np.ndarray:
+        """The ground and roll residuals (n, 2)."""
+        return np.stack([weights.ground * np.maximum(0.0, weights.mu - P[:, 4]), weights.roll * P[:, 2]], -1)
+
     def frame_block(P: np.ndarray, frames: np.ndarray | None) -> np.ndarray:
         """Residuals (n, n_frame) of the given frames' windows (None: every frame) under their own cameras."""
-        R = camera_rotation(P[:, 0], P[:, 1], P[:, 2])
-        KR = K @ R  # (n, 3, 3): x ~ K (R X + t) = KR X − KR c
-        Xw, tw, ww = whole if frames is None else window(frames)
-        h = np.matmul(Xw - P[:, None, 3:], KR.transpose(0, 2, 1))  # (n, W·M, 3)
-        z = h[..., 2:3]
-        ok = z > 1e-6
-        x = np.where(ok, h[..., :2] / np.where(ok, z, 1.0), 1e4)
-        r = ((x - tw) * ww).reshape(len(P), -1)
-        extra = np.stack([weights.ground * np.maximum(0.0, weights.mu - P[:, 4]), weights.roll * P[:, 2]], -1)
-        return np.concatenate([weights.reprojection * r, extra], axis=1)
+        win = whole if frames is None else window(frames)
+        x = project(P, win)[-1]
+        r = ((x - win[1]) * win[2]).reshape(len(P), -1)
+        return np.concatenate([weights.reprojection * r, extra_rows(P)], axis=1)
 
     def frame_jacobian(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Every frame's residuals (F, n_frame) and their Jacobian (F, n_frame, 6) against its own ρ.
@@ -267,15 +276,8 @@ def estimate_camera(
         ∂h/∂θ = K (∂R/∂θ)(X − c) with ∂R/∂θ by central differences of :func:`camera_rotation` (a 3 × 3
         per frame: cheap, and exact to 1e-10 for these smooth functions of the angles).
         """
-        Xw, tw, ww = whole
-        R = camera_rotation(P[:, 0], P[:, 1], P[:, 2])
-        KR = K @ R
-        d = Xw - P[:, None, 3:]  # (F, W·M, 3)
-        h = np.matmul(d, KR.transpose(0, 2, 1))
-        z = h[..., 2:3]
-        ok = z > 1e-6
-        zs = np.where(ok, z, 1.0)
-        x = np.where(ok, h[..., :2] / zs, 1e4)
+        _, tw, ww = whole
+        KR, d, zs, ok, x = project(P, whole)
         scale = (weights.reprojection * ww * ok) / zs  # (F, W·M, 1): 0 where unused or behind the camera
         r = (weights.reprojection * (x - tw) * ww).reshape(len(P), -1)
         n_rep = r.shape[1]
@@ -290,11 +292,9 @@ def estimate_camera(
             else:
                 dh = -KR[:, None, :, k - 3]  # ∂h/∂c = −K R
             J[:, :n_rep, k] = ((dh[..., :2] - x * dh[..., 2:3]) * scale).reshape(len(P), -1)
-        below = weights.mu - P[:, 4]
-        extra = np.stack([weights.ground * np.maximum(0.0, below), weights.roll * P[:, 2]], -1)
-        J[:, n_rep, 4] = np.where(below > 0, -weights.ground, 0.0)
+        J[:, n_rep, 4] = np.where(weights.mu - P[:, 4] > 0, -weights.ground, 0.0)
         J[:, n_rep + 1, 2] = weights.roll
-        return np.concatenate([r, extra], axis=1), J
+        return np.concatenate([r, extra_rows(P)], axis=1), J
 
     if whole_sequence:
         P, iters = _whole_sequence_lm(frame_block, x0, weights.smoothness, jacobian=frame_jacobian)
