@@ -56,11 +56,13 @@ def main() -> None:
             t2 = time.perf_counter()
             best1, best2 = min(best1, t1 - t0), min(best2, t2 - t1)
         total = best1 + best2
-        dense = dense_level1(x, cam, prior) if F <= 200 else None
+        dense, dense_points = dense_level1(x, cam, prior) if F <= 200 else (None, None)
         base = base or total / F
         dense_s = f"{dense * 1e3:10.1f}ms" if dense is not None else "   (skipped)"
         speed = f"{dense / best1:8.1f}x" if dense is not None else "        -"
         print(f"{F:7d} {best1 * 1e3:8.1f}ms {best2 * 1e3:8.1f}ms {total * 1e3:8.1f}ms {total / F * 1e6:9.1f}µs/f {dense_s} {speed}")
+        if dense_points is not None:
+            print(f"        largest difference from the dense least squares: {np.abs(ap.points - dense_points).max():.2e} m")
         if F == 200:
             print(f"        200 frames x 20 markers, levels 1+2: {total * 1e3:.1f} ms (target < 200 ms: {'met' if total < 0.2 else 'NOT met'})")
     print("per-frame cost roughly constant from 200 to 20,000 frames = linear growth; the dense baseline "

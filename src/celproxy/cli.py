@@ -108,7 +108,7 @@ def solve(drawing: Path, prior_path: Path, output: Path, **options) -> None:
     """The whole chain: time warp, view, camera, attachment points, collision volumes, skeleton.
 
     Writes OUTPUT/proxy.json (celproxy.proxy), camera.json, alignment.json, report.json and
-    report.txt, and the proxies for 3D tools: proxy.glb (glTF) and proxy.usda (USD); with the
+    report.txt, and the proxies for 3D tools: proxy.glb (glTF) and proxy.usdc (USD; proxy.usda with --usd-ascii); with the
     skeleton level, skeleton.bvh and skeleton.glb (a glTF skin).
     """
     from .commands.solve import run_solve

@@ -128,6 +128,7 @@ LEVELS = options(
     click.option("--pca-set", multiple=True, type=PathArg, metavar="CLIP",
                   help="Level 3: more clips of the activity for the PCA subspace (repeatable; the prior is always in it)."),
     click.option("--pca-dims", metavar="P|all", help=f"Level 3: subspace dimensions (default {SETTINGS.skeleton.pca_dims}; 'all': full space)."),
+    click.option("--usd-ascii", is_flag=True, help="Write the USD stage as text (proxy.usda) instead of the binary proxy.usdc."),
 )
 
 BATCH = options(

@@ -101,7 +101,7 @@ def test_demo_runs(tmp_path):
         assert len(list((out / "composite").glob("frame_*.png"))) == 48
         assert (out / "sim" / "scene.blend").exists()
     assert summary["steps"][4]["reprojection_max_px"] <= 0.01
-    assert (out / "solve" / "proxy.glb").stat().st_size > 1000 and (out / "solve" / "proxy.usda").exists()
+    assert (out / "solve" / "proxy.glb").stat().st_size > 1000 and (out / "solve" / "proxy.usdc").exists()
     assert (out / "solve" / "skeleton.bvh").exists() and (out / "solve" / "skeleton.glb").exists()
     assert summary["steps"][3]["view_error_deg"] < 15
     assert summary["steps"][2]["max_marker_difference_px"] <= 0.0005 + 1e-9  # drawing.json keeps 3 decimals

@@ -1,4 +1,4 @@
-"""The glTF (.glb) and USD (.usda) exporters: read back, the Khronos validator, atomic writes."""
+"""The glTF (.glb) and USD (.usdc, .usda) exporters: read back, the Khronos validator, atomic writes."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import _validator_missing, run_gltf_validator
+from conftest import TESTS, _validator_missing, need_blender, run_gltf_validator
 
 if not os.environ.get("CI"):  # CI installs the exporters' dependencies: a missing one fails there
     pytest.importorskip("pygltflib")
@@ -19,7 +19,7 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 from celproxy.core.camera import Camera, intrinsics, look_at  # noqa: E402
 from celproxy.io import meshes  # noqa: E402
 from celproxy.io.gltf import write_proxy_glb  # noqa: E402
-from celproxy.io.usd import write_proxy_usda  # noqa: E402
+from celproxy.io.usd import write_proxy_usd  # noqa: E402
 from celproxy.proxies.model import Proxy, Sphere, Volume  # noqa: E402
 
 F = 5
@@ -275,12 +275,38 @@ def test_glb_khronos_validator_sees_errors(tmp_path, glb_path):
 # ------------------------------------------------------------------------------------------ USD
 
 
-@pytest.fixture(scope="module")
-def stage(proxy, tmp_path_factory):
-    path = tmp_path_factory.mktemp("usd") / "proxy.usda"
-    write_proxy_usda(proxy, path)
-    assert path.read_text().startswith("#usda 1.0")
+@pytest.fixture(scope="module", params=["proxy.usdc", "proxy.usda"])
+def stage(request, proxy, tmp_path_factory):
+    path = tmp_path_factory.mktemp("usd") / request.param
+    write_proxy_usd(proxy, path)
+    head = path.read_bytes()[:8]
+    assert head == (b"PXR-USDC" if path.suffix == ".usdc" else b"#usda 1.")
     return Usd.Stage.Open(str(path))
+
+
+def test_usdc_and_usda_hold_the_same_samples(proxy, tmp_path):
+    """The binary crate and the text file are one stage: every attribute's samples are equal."""
+    stages = []
+    for name in ("proxy.usdc", "proxy.usda"):
+        write_proxy_usd(proxy, tmp_path / name)
+        stages.append(Usd.Stage.Open(str(tmp_path / name)))
+    a, b = stages
+    paths = [p.GetPath() for p in a.Traverse()]
+    assert paths == [p.GetPath() for p in b.Traverse()] and len(paths) >= 8
+    for path in paths:
+        for attr in a.GetPrimAtPath(path).GetAttributes():
+            other = b.GetPrimAtPath(path).GetAttribute(attr.GetName())
+            assert attr.GetTimeSamples() == other.GetTimeSamples(), attr.GetPath()
+            for t in attr.GetTimeSamples()[:: max(1, F // 5)] or [Usd.TimeCode.Default()]:
+                va, vb = attr.Get(t), other.Get(t)
+                if va != vb:  # numbers: equal to the text's printed precision
+                    np.testing.assert_allclose(np.array(va, float), np.array(vb, float), rtol=1e-6, atol=1e-9)
+
+
+def test_usd_suffix_is_checked(proxy, tmp_path):
+    with pytest.raises(ValueError, match="usdc"):
+        write_proxy_usd(proxy, tmp_path / "proxy.abc")
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_usd_metadata(stage, proxy):
@@ -307,30 +333,32 @@ def test_usd_marker_translate(stage, proxy):
 
 
 def test_usd_volume_radii(stage, proxy):
-    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/proxy/volumes/l_forearm"))
-    assert mesh
-    assert not mesh.GetFaceVertexCountsAttr().ValueMightBeTimeVarying()
-    assert list(mesh.GetFaceVertexCountsAttr().Get()) == [4] * 16 + [16, 16]
-    assert mesh.GetPointsAttr().GetTimeSamples() == list(range(F))
+    cyl = UsdGeom.Cylinder_1(stage.GetPrimAtPath("/proxy/volumes/l_forearm"))
+    assert cyl and cyl.GetAxisAttr().Get() == UsdGeom.Tokens.y
+    prim = cyl.GetPrim()
+    assert (prim.GetAttribute("celproxy:start").Get(), prim.GetAttribute("celproxy:end").Get()) == ("l_elbow", "l_wrist")
     a, b = held(proxy, "l_elbow"), held(proxy, "l_wrist")
     r = proxy.volumes[0].radius
+    assert cyl.GetHeightAttr().GetTimeSamples() == list(range(F))
     for k in range(F):
-        P = np.array(mesh.GetPointsAttr().Get(Usd.TimeCode(k)), float)
-        u = (b[k] - a[k]) / np.linalg.norm(b[k] - a[k])
-        along = (P - a[k]) @ u
-        dist = np.linalg.norm(P - a[k] - along[:, None] * u, axis=1)
-        np.testing.assert_allclose(along[:16], 0, atol=1e-5)
-        np.testing.assert_allclose(along[16:], np.linalg.norm(b[k] - a[k]), atol=1e-5)
-        np.testing.assert_allclose(dist[:16], r[k, 0], atol=1e-5)
-        np.testing.assert_allclose(dist[16:], r[k, 1], atol=1e-5)
-        ext = np.array(mesh.GetExtentAttr().Get(Usd.TimeCode(k)))
-        np.testing.assert_allclose(ext, [P.min(axis=0), P.max(axis=0)], atol=1e-6)
+        t = Usd.TimeCode(k)
+        M = np.array(cyl.ComputeLocalToWorldTransform(t)).T  # Gf row vectors → column convention
+        h = cyl.GetHeightAttr().Get(t)
+        ends = (M @ np.array([[0, -h / 2, 0, 1], [0, h / 2, 0, 1]]).T).T[:, :3]
+        np.testing.assert_allclose(ends, [a[k], b[k]], atol=1e-6)  # bottom at the start marker
+        np.testing.assert_allclose([cyl.GetRadiusBottomAttr().Get(t), cyl.GetRadiusTopAttr().Get(t)], r[k], atol=1e-9)
+        side = (M @ np.array([1.0, -h / 2, 0.0, 1.0]))[:3] - a[k]  # a point on the bottom rim, radius 1 unscaled
+        assert np.linalg.norm(side) == pytest.approx(1.0, abs=1e-6) and abs(side @ (b[k] - a[k])) < 1e-6
+    box = UsdGeom.BBoxCache(Usd.TimeCode(0), [UsdGeom.Tokens.default_]).ComputeWorldBound(prim).ComputeAlignedRange()
+    lo, hi = np.array(box.GetMin()), np.array(box.GetMax())
+    assert (lo <= np.minimum(a[0], b[0]) + 1e-6).all() and (hi >= np.maximum(a[0], b[0]) - 1e-6).all()
 
 
 def test_usd_sphere(stage, proxy):
     sph = UsdGeom.Sphere(stage.GetPrimAtPath("/proxy/spheres/l_elbow"))
     assert sph
     radius = [sph.GetRadiusAttr().Get(Usd.TimeCode(k)) for k in range(F)]
+    assert sph.GetRadiusAttr().GetTimeSamples() == list(range(F)) or np.ptp(proxy.spheres[0].radius) == 0
     np.testing.assert_allclose(radius, proxy.spheres[0].radius)
     (op,) = sph.GetOrderedXformOps()
     np.testing.assert_allclose([op.Get(Usd.TimeCode(k)) for k in range(F)], held(proxy, "l_elbow"))
@@ -360,7 +388,7 @@ def test_usd_camera_reproduces_the_projection(stage, proxy):
 # ------------------------------------------------------------------------------- failure modes
 
 
-@pytest.mark.parametrize("writer, name", [(write_proxy_glb, "proxy.glb"), (write_proxy_usda, "proxy.usda")])
+@pytest.mark.parametrize("writer, name", [(write_proxy_glb, "proxy.glb"), (write_proxy_usd, "proxy.usdc")])
 def test_failed_write_leaves_the_directory_unchanged(tmp_path, monkeypatch, proxy, writer, name):
     target = tmp_path / name
     target.write_bytes(b"old")
@@ -376,7 +404,7 @@ def test_failed_write_leaves_the_directory_unchanged(tmp_path, monkeypatch, prox
     assert target.read_bytes() == b"old"
 
 
-@pytest.mark.parametrize("writer", [write_proxy_glb, write_proxy_usda])
+@pytest.mark.parametrize("writer", [write_proxy_glb, write_proxy_usd])
 def test_bad_proxy_writes_nothing(tmp_path, proxy, writer):
     bad = Proxy(
         proxy.markers,
@@ -389,11 +417,11 @@ def test_bad_proxy_writes_nothing(tmp_path, proxy, writer):
         volumes=(Volume("tail", "pelvis", "tail_tip", proxy.volumes[0].radius),),
     )
     with pytest.raises(ValueError, match="tail_tip"):
-        writer(bad, tmp_path / "out.file")
+        writer(bad, tmp_path / ("out.glb" if writer is write_proxy_glb else "out.usdc"))
     assert os.listdir(tmp_path) == []
 
 
-@pytest.mark.parametrize("writer, name", [(write_proxy_glb, "static.glb"), (write_proxy_usda, "static.usda")])
+@pytest.mark.parametrize("writer, name", [(write_proxy_glb, "static.glb"), (write_proxy_usd, "static.usdc")])
 def test_static_camera_and_zero_radius(tmp_path, proxy, writer, name):
     cam = proxy.camera
     static = Camera(cam.K[0], cam.R[0], cam.t[0], cam.image_size)
@@ -420,5 +448,38 @@ def test_static_camera_and_zero_radius(tmp_path, proxy, writer, name):
             assert run_gltf_validator(tmp_path / name)["numErrors"] == 0
     else:
         st = Usd.Stage.Open(str(tmp_path / name))
-        pts = np.array(UsdGeom.Mesh(st.GetPrimAtPath("/proxy/volumes/l_forearm")).GetPointsAttr().Get(Usd.TimeCode(1)))
-        np.testing.assert_allclose(pts[:16], np.repeat(held(proxy, "l_elbow")[1][None], 16, axis=0), atol=1e-6)
+        cyl = UsdGeom.Cylinder_1(st.GetPrimAtPath("/proxy/volumes/l_forearm"))
+        assert cyl.GetRadiusBottomAttr().Get(Usd.TimeCode(1)) == 0.0
+        assert cyl.GetRadiusBottomAttr().Get(Usd.TimeCode(0)) == pytest.approx(radius[0, 0])
+        ucam = UsdGeom.Camera(st.GetPrimAtPath("/proxy/camera"))
+        assert not ucam.GetFocalLengthAttr().ValueMightBeTimeVarying()
+
+
+def test_blender_imports_the_usdc_volumes_where_they_are(proxy, tmp_path):
+    """Blender's own USD importer (4.5) reads proxy.usdc: each tapered cylinder's ends on its markers
+    with radii r₁, r₂, and each marker where it is, in every frame."""
+    need_blender()
+    import json
+    import subprocess
+    import sys
+
+    path = tmp_path / "proxy.usdc"
+    write_proxy_usd(proxy, path)
+    res = subprocess.run([sys.executable, str(TESTS / "blender" / "usd_probe.py"), str(path), str(tmp_path / "seen.json")],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    seen = json.loads((tmp_path / "seen.json").read_text())
+    assert len(seen["frames"]) == F
+    a, b = held(proxy, "l_elbow"), held(proxy, "l_wrist")
+    r = proxy.volumes[0].radius
+    for k in range(F):
+        row = seen["frames"][str(k)]  # the stage starts at time code 0, Blender's scene at frame 0
+        np.testing.assert_allclose(row["l_elbow"][0], a[k], atol=1e-5)
+        v = np.array(row["l_forearm"])
+        u = (b[k] - a[k]) / np.linalg.norm(b[k] - a[k])
+        along = (v - a[k]) @ u
+        dist = np.linalg.norm(v - a[k] - along[:, None] * u, axis=1)
+        bottom, top = np.abs(along) < 1e-4, np.abs(along - np.linalg.norm(b[k] - a[k])) < 1e-4
+        assert bottom.any() and top.any() and (bottom | top).all()
+        assert dist[bottom].max() == pytest.approx(r[k, 0], abs=1e-4)
+        assert dist[top].max() == pytest.approx(r[k, 1], abs=1e-4)

@@ -44,3 +44,39 @@ def test_undrawn_marker_is_filled_from_the_prior():
     assert np.linalg.norm(ap.points[4:7, 2] - truth[4:7, 2], axis=-1).max() < 0.10
     steps = np.linalg.norm(np.diff(ap.points[:, 2], axis=0), axis=-1)
     assert steps[3:7].max() < 2 * steps[[0, 1, 2, 7, 8, 9, 10]].max()
+
+
+def test_the_banded_solve_is_the_stacked_systems_least_squares_solution():
+    """The block-built normal equations with refinement give the least-squares solution of the stacked
+    system of the appendix (built as a sparse matrix, solved per marker by SVD) to 1e-7 m, with a
+    moving camera and markers missing; AᵀA itself matches the product of the sparse rows."""
+    import scipy.sparse as sp
+
+    from celproxy.proxies.points import attachment_normal_equations, attachment_system
+
+    F, M = 30, 4
+    cam0, truth = _scene(F=F, M=M, seed=3)
+    rng = np.random.default_rng(3)
+    t = cam0.t[0] + rng.normal(0, 0.05, (F, 3))
+    cam = Camera(np.repeat(cam0.K, F, 0), np.repeat(cam0.R, F, 0), t, cam0.image_size)
+    drawn = cam.project(truth) + rng.normal(0, 1.0, (F, M, 2))
+    drawn[5:9, 1] = np.nan
+    prior = truth + rng.normal(0, 0.05, truth.shape)
+    ap = solve_attachment_points(drawn, cam, prior)
+    A, b = attachment_system(drawn, cam, prior)
+    A = sp.csc_matrix(A)
+    ab, rhs = attachment_normal_equations(drawn, cam, prior)
+    AtA = (A.T @ A).toarray()
+    n = AtA.shape[0]
+    for k in range(ab.shape[0]):  # upper band form: ab[u - k, j] = AtA[j - k, j]
+        u = ab.shape[0] - 1
+        np.testing.assert_allclose(ab[u - k, k:], np.diagonal(AtA, k), rtol=1e-12, atol=1e-9 * np.abs(AtA).max())
+    assert np.abs(np.triu(AtA, ab.shape[0])).max() == 0  # nothing outside the band
+    np.testing.assert_allclose(rhs, A.T @ b, rtol=1e-12, atol=1e-12 * np.abs(rhs).max())
+    assert n == 4 * F * M
+    for j in range(M):
+        cols = slice(4 * F * j, 4 * F * (j + 1))
+        Aj = A[:, cols]
+        rows = np.unique(Aj.nonzero()[0])
+        X = np.linalg.lstsq(Aj[rows].toarray(), b[rows], rcond=None)[0].reshape(F, 4)
+        np.testing.assert_allclose(ap.points[:, j], X[:, :3] / X[:, 3:], atol=1e-7)

@@ -117,7 +117,7 @@ def test_solve_cli_writes_everything(sample_dir, tmp_path):
     r = CliRunner().invoke(main, ["solve", str(sample_dir / "drawing.json"), "--prior", str(sample_dir / "prior_walk_06_01.bvh"),
                                   "--camera", str(sample_dir / "camera.json"), "--points", "l_wrist,r_ankle", "-o", str(out)])
     assert r.exit_code == 0, r.output
-    for name in ("proxy.json", "camera.json", "alignment.json", "report.json", "report.txt", "proxy.glb", "proxy.usda"):
+    for name in ("proxy.json", "camera.json", "alignment.json", "report.json", "report.txt", "proxy.glb", "proxy.usdc"):
         assert (out / name).exists(), name
     doc = json.loads((out / "proxy.json").read_text())
     assert doc["format"] == "celproxy.proxy" and doc["version"] == 1

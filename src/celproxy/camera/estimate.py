@@ -30,7 +30,7 @@ from ..core.camera import Camera, intrinsics, view_rotation
 from ..core.checks import Shapes
 from ..errors import EstimationError
 
-__all__ = ["CameraEstimate", "camera_rotation", "estimate_camera"]
+__all__ = ["CameraEstimate", "CameraProblem", "camera_rotation", "estimate_camera"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,30 +60,55 @@ def camera_rotation(yaw: np.ndarray, pitch: np.ndarray, roll: np.ndarray) -> np.
     return np.stack([c * right - s_ * down, s_ * right + c * down, forward], axis=1)
 
 
+def _windows(F: int, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Frame i's window: frames (F, 2w + 1) (clipped to the sequence) and whether each is inside it."""
+    js = np.arange(F)[:, None] + np.arange(-window, window + 1)[None, :]
+    return np.clip(js, 0, F - 1), (js >= 0) & (js < F)
+
+
 def _check_frames(vis: np.ndarray, drawn: np.ndarray, window: int) -> None:
+    """Every frame's window shows at least MIN_MARKERS drawn markers, not all on one line (all frames
+    at once: the drawn points of each window, centred, and the singular values of their 2 × 2 scatter)."""
     F = vis.shape[0]
-    for i in range(F):
-        lo, hi = max(0, i - window), min(F, i + window + 1)
-        pts = drawn[lo:hi][vis[lo:hi]]
-        if len(pts) < MIN_MARKERS:
-            raise EstimationError(
-                f"camera estimation: frame {i} and its neighbours show {len(pts)} drawn marker(s); "
-                f"need at least {MIN_MARKERS}"
-            )
-        c = pts - pts.mean(axis=0)
-        sv = np.linalg.svd(c, compute_uv=False)
-        if sv.size < 2 or sv[1] < 1e-6 * max(sv[0], 1e-12):
-            raise EstimationError(f"camera estimation: frame {i}: the drawn markers lie on one line (degenerate pose)")
+    js, inside = _windows(F, window)
+    use = inside[:, :, None] & vis[js]  # (F, W, M)
+    n = use.sum(axis=(1, 2))
+    pts = np.where(use[..., None], drawn[js], 0.0)
+    mean = pts.sum(axis=(1, 2)) / np.maximum(n, 1)[:, None]
+    c = np.where(use[..., None], pts - mean[:, None, None], 0.0).reshape(F, -1, 2)
+    ev = np.linalg.eigvalsh(np.einsum("fpa,fpb->fab", c, c))  # ascending: σ² of the centred points
+    sv = np.sqrt(np.maximum(ev, 0.0))
+    few = n < MIN_MARKERS
+    line = ~few & (sv[:, 0] < 1e-6 * np.maximum(sv[:, 1], 1e-12))
+    bad = np.flatnonzero(few | line)
+    if bad.size == 0:
+        return
+    i = int(bad[0])
+    if few[i]:
+        raise EstimationError(
+            f"camera estimation: frame {i} and its neighbours show {n[i]} drawn marker(s); "
+            f"need at least {MIN_MARKERS}"
+        )
+    raise EstimationError(f"camera estimation: frame {i}: the drawn markers lie on one line (degenerate pose)")
 
 
-def _weak_perspective_centre(prior_i, drawn_i, R, K):
-    """Camera centre that puts a pose where it is drawn, at the depth that gives it its drawn size."""
-    u = prior_i @ R[:2].T
-    du, dx = u - u.mean(0), drawn_i - drawn_i.mean(0)
-    s = np.sqrt((dx ** 2).sum() / max((du ** 2).sum(), 1e-12))  # pixels per metre
-    z = K[0, 0] / max(s, 1e-9)
-    ray = np.linalg.solve(K, np.append(drawn_i.mean(0), 1.0))
-    return prior_i.mean(0) - R.T @ (z * ray)
+def _weak_perspective_centres(prior: np.ndarray, drawn: np.ndarray, vis: np.ndarray, R: np.ndarray,
+                              K: np.ndarray) -> np.ndarray:
+    """(F, 3) camera centres that put each frame's pose where it is drawn, at the depth that gives it
+    its drawn size (NaN for a frame with fewer than two drawn markers). prior (F, M, 3), drawn (F, M, 2)."""
+    w = vis[..., None].astype(float)
+    n = np.maximum(w.sum(axis=1), 1.0)  # (F, 1)
+    u = prior @ R[:2].T
+    x = np.where(vis[..., None], drawn, 0.0)
+    du = (u - (u * w).sum(axis=1, keepdims=True) / n[:, None]) * w
+    dx = (x - (x * w).sum(axis=1, keepdims=True) / n[:, None]) * w
+    s = np.sqrt((dx ** 2).sum(axis=(1, 2)) / np.maximum((du ** 2).sum(axis=(1, 2)), 1e-12))  # pixels per metre
+    z = K[0, 0] / np.maximum(s, 1e-9)
+    mean_x = (x * w).sum(axis=1) / n
+    ray = np.concatenate([mean_x, np.ones((len(x), 1))], axis=1) @ np.linalg.inv(K).T
+    c = (prior * w).sum(axis=1) / n - (z[:, None] * ray) @ R
+    c[vis.sum(axis=1) < 2] = np.nan
+    return c
 
 
 #: Levenberg–Marquardt of the whole-sequence solve: iterations at most, the relative decrease of the
@@ -115,8 +140,8 @@ def _banded(JtJ: np.ndarray, smoothness: float, lam: float) -> tuple[np.ndarray,
     return ab, diag
 
 
-def _whole_sequence_lm(frame_block, x0: np.ndarray, smoothness: float, jacobian=None) -> tuple[np.ndarray, int]:
-    """Minimise Σ_i ‖frame_block(ρ_i)‖² + smoothness² Σ_i ‖ρ_{i+1} − ρ_i‖² over all ρ (F, 6).
+def _whole_sequence_lm(problem: CameraProblem, x0: np.ndarray, smoothness: float) -> tuple[np.ndarray, int]:
+    """Minimise Σ_i ‖r_i(ρ_i)‖² + smoothness² Σ_i ‖ρ_{i+1} − ρ_i‖² over all ρ (F, 6).
 
     Levenberg–Marquardt with the exact step. Why not scipy's ``least_squares``: its sparse trust-region
     step is an inexact LSMR solve, which on this problem (residuals in pixels, a very weak smoothness
@@ -124,11 +149,10 @@ def _whole_sequence_lm(frame_block, x0: np.ndarray, smoothness: float, jacobian=
     frames). Here each frame's residuals depend on its own 6 parameters only, so JᵀJ is block-diagonal
     and the smoothness couples each parameter with the same one of the next frame: the system is banded
     (half-bandwidth 6), solved by a banded Cholesky (``solveh_banded``), linear in the frames. The
-    Jacobian is ``jacobian(ρ) → (r, J)`` when given (exact), else 6 forward differences over all frames
-    at once. Returns (ρ (F, 6), residual evaluations).
+    frames' residuals and exact normal equations come from ``problem`` (:class:`CameraProblem`).
+    Returns (ρ (F, 6), residual evaluations).
     """
     F = x0.shape[0]
-    frames = None  # every frame (the windows frame_block built once)
 
     def smooth_grad(P):
         g = np.zeros_like(P)
@@ -141,23 +165,12 @@ def _whole_sequence_lm(frame_block, x0: np.ndarray, smoothness: float, jacobian=
         return float(np.sum(r ** 2) + (smoothness ** 2) * np.sum(np.diff(P, axis=0) ** 2))
 
     P = x0.copy()
-    r = frame_block(P, frames)
-    cost = cost_of(P, r)
+    cost = cost_of(P, problem.residuals(P))
     nfev, lam = 1, 1e-3
     for _ in range(LM_MAX_ITERATIONS):
-        if jacobian is not None:
-            r, J = jacobian(P)
-            nfev += 1
-        else:
-            J = np.empty(r.shape + (6,))  # (F, n_frame, 6): each frame's block against its own ρ
-            for c in range(6):
-                h = LM_STEP * np.maximum(1.0, np.abs(P[:, c]))
-                Ph = P.copy()
-                Ph[:, c] += h
-                J[:, :, c] = (frame_block(Ph, frames) - r) / h[:, None]
-            nfev += 6
-        JtJ = np.matmul(J.transpose(0, 2, 1), J)  # (F, 6, 6)
-        g = (np.matmul(J.transpose(0, 2, 1), r[..., None])[..., 0] + smooth_grad(P)).ravel()
+        _, JtJ, Jtr = problem.normal_equations(P)
+        nfev += 1
+        g = (Jtr + smooth_grad(P)).ravel()
         improved = False
         while lam < 1e12:
             ab, diag = _banded(JtJ, smoothness, lam)
@@ -168,19 +181,116 @@ def _whole_sequence_lm(frame_block, x0: np.ndarray, smoothness: float, jacobian=
                 lam *= 4.0
                 continue
             P_new = P + step
-            r_new = frame_block(P_new, frames)
             nfev += 1
-            new_cost = cost_of(P_new, r_new)
+            new_cost = cost_of(P_new, problem.residuals(P_new))
             if new_cost < cost:
                 improved = True
                 done = cost - new_cost <= LM_TOLERANCE * cost
-                P, r, cost = P_new, r_new, new_cost
+                P, cost = P_new, new_cost
                 lam = max(lam / 3.0, 1e-12)
                 break
             lam *= 4.0
         if not improved or done:
             break
     return P, nfev
+
+
+#: Frames per chunk when the normal equations are built (the per-point Jacobian of a chunk is
+#: (n, 2 W M, 6): chunks keep it in cache and the memory flat as the sequence grows).
+JACOBIAN_CHUNK = 2048
+
+
+class CameraProblem:
+    """The windowed camera residuals of a drawn sequence, e_g (reprojection of the prior over each
+    frame's window, in pixels), e_l (ground) and e_o (roll), frame by frame.
+
+    drawn : (F, M, 2) pixels, NaN where not drawn; prior : (F, M, 3) metres; K : (3, 3). Each frame i
+    has the residuals of its window's points under its own camera ρ_i = (yaw, pitch, roll in degrees,
+    centre in metres): ``n_frame = 2 W M + 2`` numbers, W = 2 · window + 1.
+    """
+
+    def __init__(self, drawn: np.ndarray, prior: np.ndarray, K: np.ndarray, weights: CameraWeights) -> None:
+        F = drawn.shape[0]
+        vis = ~np.isnan(drawn[..., 0])
+        js, inside = _windows(F, int(weights.window))
+        offsets = np.arange(-int(weights.window), int(weights.window) + 1)
+        wwin = np.where(offsets == 0, 1.0, weights.window_weight)
+        use = inside[:, :, None] & vis[js]  # (F, W, M)
+        self.K = np.asarray(K, float)
+        self.weights = weights
+        self.prior = prior[js].reshape(F, -1, 3)  # (F, W·M, 3) each frame's window
+        self.target = np.where(use[..., None], drawn[js], 0.0).reshape(F, -1, 2)
+        self.point_weight = np.where(use, wwin[None, :, None], 0.0).reshape(F, -1, 1)
+
+    def _project(self, P: np.ndarray, sl: slice):
+        """Frames ``sl``'s windows under their cameras ρ = P (n, 6): K R, X − c, h = K R (X − c), its
+        depth's safe divisor, the mask of points in front, the pixels x (1e4 behind the camera)."""
+        KR = self.K @ camera_rotation(P[:, 0], P[:, 1], P[:, 2])  # (n, 3, 3): x ~ K (R X + t) = KR (X − c)
+        d = self.prior[sl] - P[:, None, 3:]  # (n, W·M, 3)
+        h = np.matmul(d, KR.transpose(0, 2, 1))
+        ok = h[..., 2:3] > 1e-6
+        zs = np.where(ok, h[..., 2:3], 1.0)
+        return KR, d, zs, ok, np.where(ok, h[..., :2] / zs, 1e4)
+
+    def _extra(self, P: np.ndarray) -> np.ndarray:
+        """The ground and roll residuals (n, 2)."""
+        w = self.weights
+        return np.stack([w.ground * np.maximum(0.0, w.mu - P[:, 4]), w.roll * P[:, 2]], -1)
+
+    def residuals(self, P: np.ndarray, start: int = 0) -> np.ndarray:
+        """(n, n_frame): frames start … start + n − 1's residuals, each under its own camera ρ = P (n, 6)."""
+        out = []
+        for lo in range(0, len(P), JACOBIAN_CHUNK):
+            sl = slice(start + lo, start + min(lo + JACOBIAN_CHUNK, len(P)))
+            x = self._project(P[lo:lo + JACOBIAN_CHUNK], sl)[-1]
+            out.append((self.weights.reprojection * (x - self.target[sl]) * self.point_weight[sl]).reshape(len(x), -1))
+        return np.concatenate([np.concatenate(out), self._extra(P)], axis=1)
+
+    def normal_equations(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every frame's residuals r (F, n_frame), JᵀJ (F, 6, 6) and Jᵀr (F, 6), J the Jacobian of a
+        frame's residuals against its own ρ.
+
+        Exact chain rule through the projection x = h₁₂ / h₃, h = K R (X − c): ∂h/∂c = −K R, and
+        ∂h/∂θ = K (∂R/∂θ)(X − c) with ∂R/∂θ by central differences of :func:`camera_rotation` (a 3 × 3
+        per frame: cheap, and exact to 1e-10 for these smooth functions of the angles). Built chunk by
+        chunk of frames; J itself is never held for the whole sequence.
+        """
+        w = self.weights
+        F = len(P)
+        r = np.empty((F, self.prior.shape[1] * 2 + 2))
+        JtJ = np.empty((F, 6, 6))
+        Jtr = np.empty((F, 6))
+        eps = 1e-4  # degrees
+        for lo in range(0, F, JACOBIAN_CHUNK):
+            sl = slice(lo, lo + JACOBIAN_CHUNK)
+            Pc = P[sl]
+            n = len(Pc)
+            KR, d, zs, ok, x = self._project(Pc, sl)
+            N = d.shape[1]
+            scale = (w.reprojection * self.point_weight[sl] * ok) / zs  # (n, N, 1): 0 unused or behind
+            rc = (w.reprojection * (x - self.target[sl]) * self.point_weight[sl]).reshape(n, -1)
+            Jt = np.empty((n, 6, N, 2))  # ∂x/∂ρ_k per point, parameter-major (contiguous per parameter)
+            for k in range(6):
+                if k < 3:
+                    dP = np.zeros((n, 3))
+                    dP[:, k] = eps
+                    dR = (camera_rotation(*(Pc[:, :3] + dP).T) - camera_rotation(*(Pc[:, :3] - dP).T)) / (2 * eps)
+                    dh = np.matmul(d, (self.K @ dR).transpose(0, 2, 1))  # ∂h/∂θ_k = K (∂R/∂θ_k)(X − c)
+                else:
+                    dh = -KR[:, None, :, k - 3]  # ∂h/∂c = −K R
+                np.multiply(scale, dh[..., :2] - x * dh[..., 2:3], out=Jt[:, k])
+            Jt = Jt.reshape(n, 6, 2 * N)
+            JtJ[sl] = Jt @ Jt.transpose(0, 2, 1)
+            Jtr[sl] = (Jt @ rc[..., None])[..., 0]
+            r[sl, :-2] = rc
+        extra = self._extra(P)
+        r[:, -2:] = extra
+        ground = np.where(w.mu - P[:, 4] > 0, -w.ground, 0.0)  # ∂e_l/∂c_y
+        JtJ[:, 4, 4] += ground ** 2
+        Jtr[:, 4] += ground * extra[:, 0]
+        JtJ[:, 2, 2] += w.roll ** 2  # ∂e_o/∂roll
+        Jtr[:, 2] += w.roll * extra[:, 1]
+        return r, JtJ, Jtr
 
 
 def estimate_camera(
@@ -219,90 +329,25 @@ def estimate_camera(
     _check_frames(vis, drawn, W)
     f = float(focal) if focal is not None else DEFAULT_FOCAL_FACTOR * image_size[0]
     K = intrinsics(f, image_size)
-    target = np.where(vis[..., None], drawn, 0.0)
 
     R0 = view_rotation(*view)
     x0 = np.zeros((F, 6))
     x0[:, 0], x0[:, 1] = view
-    for i in range(F):
-        x0[i, 3:] = _weak_perspective_centre(prior[i, vis[i]], drawn[i, vis[i]], R0, K) if vis[i].sum() >= 2 else np.nan
+    x0[:, 3:] = _weak_perspective_centres(prior, drawn, vis, R0, K)
     bad = np.isnan(x0[:, 3])
     if bad.any():  # frames with under two markers: take the neighbours' centre
         good = np.flatnonzero(~bad)
         for c in range(3, 6):
             x0[bad, c] = np.interp(np.flatnonzero(bad), good, x0[good, c])
 
-    offsets = np.arange(-W, W + 1)
-    wwin = np.where(offsets == 0, 1.0, weights.window_weight)
-
-    def window(frames: np.ndarray):
-        """The frames' windows: prior (n, W·M, 3), target (n, W·M, 2), weights (n, W·M, 1), 0 where unused."""
-        js = frames[:, None] + offsets[None, :]
-        valid = (js >= 0) & (js < F)
-        js = np.clip(js, 0, F - 1)
-        use = valid[:, :, None] & vis[js]  # (n, W, M)
-        wts = np.where(use, wwin[None, :, None], 0.0)
-        n = len(frames)
-        return prior[js].reshape(n, -1, 3), target[js].reshape(n, -1, 2), wts.reshape(n, -1, 1)
-
-    whole = window(np.arange(F))  # the whole sequence's windows, built once
-
-    def project(P: np.ndarray, win):
-        """The windows ``win`` (from :func:`window`) under the cameras ρ = P: K R, X − c, h = K R (X − c),
-        its depth's safe divisor, the mask of points in front, the pixels x (1e4 behind the camera)."""
-        Xw = win[0]
-        KR = K @ camera_rotation(P[:, 0], P[:, 1], P[:, 2])  # (n, 3, 3): x ~ K (R X + t) = KR (X − c)
-        d = Xw - P[:, None, 3:]  # (n, W·M, 3)
-        h = np.matmul(d, KR.transpose(0, 2, 1))
-        ok = h[..., 2:3] > 1e-6
-        zs = np.where(ok, h[..., 2:3], 1.0)
-        return KR, d, zs, ok, np.where(ok, h[..., :2] / zs, 1e4)
-
-    def extra_rows(P: np.ndarray) -> np.ndarray:
-        """The ground and roll residuals (n, 2)."""
-        return np.stack([weights.ground * np.maximum(0.0, weights.mu - P[:, 4]), weights.roll * P[:, 2]], -1)
-
-    def frame_block(P: np.ndarray, frames: np.ndarray | None) -> np.ndarray:
-        """Residuals (n, n_frame) of the given frames' windows (None: every frame) under their own cameras."""
-        win = whole if frames is None else window(frames)
-        x = project(P, win)[-1]
-        r = ((x - win[1]) * win[2]).reshape(len(P), -1)
-        return np.concatenate([weights.reprojection * r, extra_rows(P)], axis=1)
-
-    def frame_jacobian(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Every frame's residuals (F, n_frame) and their Jacobian (F, n_frame, 6) against its own ρ.
-
-        Exact chain rule through the projection x = h₁₂ / h₃, h = K R (X − c): ∂h/∂c = −K R, and
-        ∂h/∂θ = K (∂R/∂θ)(X − c) with ∂R/∂θ by central differences of :func:`camera_rotation` (a 3 × 3
-        per frame: cheap, and exact to 1e-10 for these smooth functions of the angles).
-        """
-        _, tw, ww = whole
-        KR, d, zs, ok, x = project(P, whole)
-        scale = (weights.reprojection * ww * ok) / zs  # (F, W·M, 1): 0 where unused or behind the camera
-        r = (weights.reprojection * (x - tw) * ww).reshape(len(P), -1)
-        n_rep = r.shape[1]
-        J = np.zeros((len(P), n_rep + 2, 6))
-        eps = 1e-4  # degrees
-        for k in range(6):
-            if k < 3:
-                dP = np.zeros((len(P), 3))
-                dP[:, k] = eps
-                dR = (camera_rotation(*(P[:, :3] + dP).T) - camera_rotation(*(P[:, :3] - dP).T)) / (2 * eps)
-                dh = np.matmul(d, (K @ dR).transpose(0, 2, 1))  # ∂h/∂θ_k = K (∂R/∂θ_k)(X − c)
-            else:
-                dh = -KR[:, None, :, k - 3]  # ∂h/∂c = −K R
-            J[:, :n_rep, k] = ((dh[..., :2] - x * dh[..., 2:3]) * scale).reshape(len(P), -1)
-        J[:, n_rep, 4] = np.where(weights.mu - P[:, 4] > 0, -weights.ground, 0.0)
-        J[:, n_rep + 1, 2] = weights.roll
-        return np.concatenate([r, extra_rows(P)], axis=1), J
-
+    problem = CameraProblem(drawn, prior, K, weights)
     if whole_sequence:
-        P, iters = _whole_sequence_lm(frame_block, x0, weights.smoothness, jacobian=frame_jacobian)
+        P, iters = _whole_sequence_lm(problem, x0, weights.smoothness)
     else:
         P = np.empty((F, 6))
         iters = 0
         for i in range(F):
-            sol = least_squares(lambda p: frame_block(p[None], np.array([i]))[0], x0[i], method="lm", max_nfev=200)
+            sol = least_squares(lambda p, i=i: problem.residuals(p[None], start=i)[0], x0[i], method="lm", max_nfev=200)
             P[i] = sol.x
             iters += int(sol.nfev)
     Rs = camera_rotation(P[:, 0], P[:, 1], P[:, 2])

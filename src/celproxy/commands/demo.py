@@ -136,6 +136,6 @@ def run_demo(output: Path, console, progress: Callable, force: bool = False) -> 
         summary["steps"].append({"step": "preview", "frames": len(pv.frames), "s_per_frame": pv.seconds_per_frame})
         atomic_write_json(tmp / "summary.json", summary)
     console.print(f"wrote {output}/: summary.json, synth/ (drawing.json, camera.json, truth.json, frames/), "
-                  "align/ (camera.json, alignment.json), solve/ (proxy.json, proxy.glb, proxy.usda, skeleton.bvh, skeleton.glb, "
+                  "align/ (camera.json, alignment.json), solve/ (proxy.json, proxy.glb, proxy.usdc, skeleton.bvh, skeleton.glb, "
                   "report.json, ...)" + wrote_sim + ", preview/ (preview_NNNN.png, preview.mp4)")
     return summary

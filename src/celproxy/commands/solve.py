@@ -4,7 +4,7 @@
 (:mod:`.find_prior`), fits it (:func:`.align.run_align`), reads the images for level 2
 (:mod:`celproxy.io.images`), solves the levels (:func:`celproxy.pipeline.solve_proxy`) and writes the
 output folder as a whole: proxy.json, camera.json, alignment.json, report.json, report.txt, proxy.glb,
-proxy.usda, and with the skeleton level skeleton.bvh and skeleton.glb.
+proxy.usdc (proxy.usda with ``usd_ascii``), and with the skeleton level skeleton.bvh and skeleton.glb.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
               focal: float | None = None, band: int | None = None, prior_range: str | None = None,
               markers_map: Path | None = None, weights=None,
               pca_set: tuple[Path, ...] = (), pca_dims: str | int | None = None, force: bool = False,
-              progress: Callable[[str], None] | None = None) -> SolveRun:
+              usd_ascii: bool = False, progress: Callable[[str], None] | None = None) -> SolveRun:
     """``celproxy solve``: the whole chain, written into ``output`` (replaced as a whole).
 
     ``levels``, ``points``: names or comma-separated text; ``weights``: ``SECTION.NAME=VALUE`` overrides;
@@ -118,11 +118,12 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
         atomic_write_text(tmp / "report.txt", "\n".join(lines) + "\n")
         written += ["report.json", "report.txt"]
         from ..io.gltf import write_proxy_glb
-        from ..io.usd import write_proxy_usda
+        from ..io.usd import write_proxy_usd
 
+        usd = "proxy.usda" if usd_ascii else "proxy.usdc"
         write_proxy_glb(result.proxy, tmp / "proxy.glb")
-        write_proxy_usda(result.proxy, tmp / "proxy.usda")
-        written += ["proxy.glb", "proxy.usda"]
+        write_proxy_usd(result.proxy, tmp / usd)
+        written += ["proxy.glb", usd]
         if result.skeleton is not None:
             from ..io.bvh import write_bvh
             from ..io.gltf_skin import write_skeleton_glb

@@ -175,7 +175,8 @@ class Camera:
         F = x.shape[0]
         K, R, t = (self._per_frame(a, F) for a in (self.K, self.R, self.t))
         hom = np.concatenate([x, np.ones(x.shape[:-1] + (1,))], axis=-1)
-        rays = np.einsum("fab,fnb->fna", np.linalg.inv(K), hom)  # z component 1
+        K_inv = np.linalg.inv(K) if K.shape[0] == 1 or np.ptp(K, axis=0).any() else np.linalg.inv(K[:1])
+        rays = np.einsum("fab,fnb->fna", np.broadcast_to(K_inv, K.shape), hom)  # z component 1
         Xc = rays * depth[..., None]
         return np.einsum("fba,fnb->fna", R, Xc - t[:, None, :])
 

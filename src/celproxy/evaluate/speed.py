@@ -12,13 +12,16 @@ Stages and their baselines (the ones the level issues name):
 
 - DTW (dtaidistance's C) — plain DTW in numpy, cell by cell (as ``bench_prior.py``);
 - camera estimation (one sparse whole-sequence solve) — the same camera solved frame by frame;
-- level 1, attachment points (one sparse stacked system) — the same system solved densely with numpy,
-  marker by marker (``bench_levels.py``; at 200 frames only: its cost grows with the cube of the frames);
+- level 1, attachment points (banded normal equations, refined) — the same system solved densely,
+  marker by marker (timed), and the largest difference of the points from its exact least-squares
+  solution (SVD; ``max_diff_m``)
+  (``bench_levels.py``; at 200 frames only: its cost grows with the cube of the frames);
 - level 2, collision volumes (vectorised back-projection) — the same back-projection frame by frame
   and limb by limb in Python;
-- level 3, skeleton (closed form in a 20-dimensional PCA subspace, then joint angles) — exact bone
+- level 3, skeleton (the modified pose x^m, the closed form in a 20-dimensional PCA subspace, then joint
+  angles) — exact bone
   lengths by scipy's least_squares frame by frame, in the full space (``bench_skeleton.py``);
-- export (proxy.json, proxy.glb, proxy.usda, skeleton.bvh, skeleton.glb) — the same arrays written raw
+- export (proxy.json, proxy.glb, proxy.usdc, skeleton.bvh, skeleton.glb) — the same arrays written raw
   with ``numpy.savez`` (the floor of writing the numbers at all).
 
 A baseline whose cost is linear in the frames is measured on at most ``--baseline-frames`` frames (the
@@ -83,21 +86,28 @@ def numpy_dtw(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(D[n, m]))
 
 
-def dense_level1(x, cam, prior, markers=None) -> float:
-    """Level 1's weighted system, each marker's block solved densely (normal equations). Seconds."""
+def dense_level1(x, cam, prior, markers=None) -> tuple[float, np.ndarray]:
+    """Level 1's weighted stacked system, each marker's block solved densely through its normal
+    equations (timed: seconds), and by least squares (SVD, ``numpy.linalg.lstsq``, not timed: the
+    exact answer to compare with), points (F, M, 3) metres, NaN for the markers not solved."""
     from ..proxies.points import attachment_system
 
     F, M = x.shape[:2]
     A, b = attachment_system(x, cam, prior)
     A = A.tocsc()
-    t0 = time.perf_counter()
+    out = np.full((F, M, 3), np.nan)
+    seconds = 0.0
     for j in range(M if markers is None else markers):
         cols = slice(4 * F * j, 4 * F * (j + 1))
         Aj = A[:, cols]
         rows = np.unique(Aj.nonzero()[0])
+        t0 = time.perf_counter()
         D = Aj[rows].toarray()
         np.linalg.solve(D.T @ D, D.T @ b[rows])
-    return time.perf_counter() - t0
+        seconds += time.perf_counter() - t0
+        X = np.linalg.lstsq(D, b[rows], rcond=None)[0].reshape(F, 4)
+        out[:, j] = X[:, :3] / X[:, 3:]
+    return seconds, out
 
 
 def loop_level2(points, names, cam, quads) -> None:
@@ -238,7 +248,8 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     prior3 = X + rng.normal(0, 0.02, X.shape)
     t1, ap = best_of(lambda: solve_attachment_points(x, true_cam, prior3), rep)
     if F <= DENSE_MAX_FRAMES:
-        stage("level 1", t1, dense_level1(x, true_cam, prior3), "dense numpy, per marker")
+        t_dense, dense = dense_level1(x, true_cam, prior3)
+        stage("level 1", t1, t_dense, "dense numpy, per marker", max_diff_m=float(np.abs(ap.points - dense).max()))
     else:
         stage("level 1", t1, None, "dense numpy, per marker",
               f"skipped above {DENSE_MAX_FRAMES} frames (cubic in the frames)")
@@ -259,10 +270,11 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     from ..config import SKELETON_WEIGHTS
     from ..proxies.skeleton import bone_lengths, markers_to_motion, pca_subspace, sample_motion, solve_skeleton_markers
 
-    xm = retarget_upper_body(P @ R[:2].T, x, names, names)
     lengths = bone_lengths(prior, names)
+    xm = retarget_upper_body(P @ R[:2].T, x, names, names)  # for the baseline (the timed run makes its own)
 
     def level3():
+        retarget_upper_body(P @ R[:2].T, x, names, names)  # the modified pose x^m, as solve computes it
         sub = pca_subspace([prior], names.index("pelvis"), SKELETON_WEIGHTS.pca_dims)
         Xs = solve_skeleton_markers(xm, P, view, names, lengths, sub)
         t_mid = time.perf_counter()
@@ -286,7 +298,7 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     from ..io.gltf import write_proxy_glb
     from ..io.gltf_skin import write_skeleton_glb
     from ..io.proxy_json import write_proxy
-    from ..io.usd import write_proxy_usda
+    from ..io.usd import write_proxy_usd
     from ..proxies.model import Proxy
 
     proxy = Proxy(names, FPS, (640, 480), true_cam, ap.points, ap.filled, warp.prior_frames, *vols, skeleton="skeleton.bvh")
@@ -295,7 +307,7 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
         tmp = Path(tmp)
         writers = (("proxy.json", lambda p: write_proxy(proxy, p, prior_file="prior.bvh", view={})),
                    ("proxy.glb", lambda p: write_proxy_glb(proxy, p)),
-                   ("proxy.usda", lambda p: write_proxy_usda(proxy, p)),
+                   ("proxy.usdc", lambda p: write_proxy_usd(proxy, p)),
                    ("skeleton.bvh", lambda p: write_bvh(motion, p)),
                    ("skeleton.glb", lambda p: write_skeleton_glb(motion, p)))
         for name, fn in writers:
@@ -394,6 +406,8 @@ def format_table(rows: list[dict]) -> list[str]:
             b = "-" if s["baseline_seconds"] is None else f"{s['baseline_seconds'] * 1e3:9.1f}ms"
             ratio = "-" if s["ratio"] is None else ratio_text(s["ratio"])
             note = s["baseline"] + (f" ({s['note']})" if s["note"] else "")
+            if s.get("max_diff_m") is not None:
+                note += f"; points {s['max_diff_m']:.1e} m at most from the SVD least squares"
             lines.append(f"{r['frames']:7d} {name:<18} {t:>10} {b:>11} {ratio:>8}  {s['rss_mb']:7.0f}MB  {note}")
     return lines
 

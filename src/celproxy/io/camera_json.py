@@ -81,8 +81,8 @@ def camera_to_dict(cam: Camera) -> dict:
         "version": 1,
         "image_size": list(cam.image_size),
         "frames": [
-            {"K": np.round(K, 6).tolist(), "R": np.round(R, 9).tolist(), "t": np.round(t, 6).tolist()}
-            for K, R, t in zip(cam.K, cam.R, cam.t)
+            {"K": K, "R": R, "t": t}
+            for K, R, t in zip(np.round(cam.K, 6).tolist(), np.round(cam.R, 9).tolist(), np.round(cam.t, 6).tolist())
         ],
     }
 

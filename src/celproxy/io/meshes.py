@@ -11,15 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 __all__ = [
     "CylinderMesh",
     "unit_cylinder",
     "unit_sphere",
-    "tapered_cylinder",
-    "tapered_cylinders",
-    "cylinder_polygons",
     "hold",
     "axis_rotations",
     "axis_frames",
@@ -116,64 +112,6 @@ def unit_sphere(rings: int = 12, segments: int = 24) -> tuple[np.ndarray, np.nda
     return positions, positions.copy(), np.concatenate(tris).astype(np.int64)
 
 
-def cylinder_polygons(segments: int = 16) -> tuple[np.ndarray, np.ndarray]:
-    """Topology of :func:`tapered_cylinder`: (faceVertexCounts (S + 2,), faceVertexIndices).
-
-    Vertices 0..S−1 are the start ring, S..2S−1 the end ring; S side quads, then the end cap and the
-    start cap as S-gons.
-    """
-    S = segments
-    k = np.arange(S)
-    k1 = (k + 1) % S
-    quads = np.stack([k, k1, S + k1, S + k], axis=-1).reshape(-1)
-    end_cap = S + k
-    start_cap = k[::-1]
-    counts = np.array([4] * S + [S, S], dtype=np.int64)
-    return counts, np.concatenate([quads, end_cap, start_cap]).astype(np.int64)
-
-
-def tapered_cylinders(a: np.ndarray, b: np.ndarray, radius: np.ndarray, rotation: np.ndarray,
-                      segments: int = 16) -> np.ndarray:
-    """:func:`tapered_cylinder`'s vertices for every frame at once: (F, 2S, 3) metres.
-
-    a, b : (F, 3) metres; radius : (F, 2) metres (r₁ at a, r₂ at b); rotation : (F, 3, 3), turning +Y
-    onto b − a.
-    """
-    ring = np.einsum("sj,fij->fsi", _ring(segments), np.asarray(rotation, float))  # (F, S, 3) in the world
-    r = np.asarray(radius, float)
-    return np.concatenate([a[:, None] + r[:, :1, None] * ring, b[:, None] + r[:, 1:, None] * ring], axis=1)
-
-
-def tapered_cylinder(
-    a: np.ndarray,
-    b: np.ndarray,
-    r1: float,
-    r2: float,
-    segments: int = 16,
-    rotation: np.ndarray | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """A capped tapered cylinder from ``a`` (radius ``r1``) to ``b`` (radius ``r2``).
-
-    a, b : (3,) metres; r1, r2 : metres. rotation : (3, 3), a rotation turning +Y onto b − a (default:
-    :func:`axis_rotations` of b − a; pass one to keep the rings from twisting over time).
-
-    Returns vertices (2S, 3) metres — the start ring then the end ring — and faces (S + 2, list of
-    vertex indices): S quads and two S-gons, as :func:`cylinder_polygons`.
-    """
-    a = np.asarray(a, float)
-    b = np.asarray(b, float)
-    if rotation is None:
-        rotation = Rotation.from_quat(axis_rotations((b - a)[None])[0]).as_matrix()
-    ring = _ring(segments) @ np.asarray(rotation).T  # radial directions in the world
-    verts = np.concatenate([a + r1 * ring, b + r2 * ring])
-    counts, indices = cylinder_polygons(segments)
-    faces, i = [], 0
-    for c in counts:
-        faces.append(indices[i : i + c])
-        i += c
-    return verts, faces
-
-
 def hold(values: np.ndarray) -> tuple[np.ndarray, bool]:
     """Fill non-finite frames with the nearest finite frame (ties: the earlier one).
 
@@ -195,14 +133,12 @@ def hold(values: np.ndarray) -> tuple[np.ndarray, bool]:
     return values[nearest], True
 
 
-def _shortest_arc(d: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) turning +Y onto the unit vector d (3,)."""
-    c = d[1]  # cos of the angle between +Y and d
-    if c < -1.0 + 1e-12:  # d = −Y: half turn about X
-        return np.array([1.0, 0.0, 0.0, 0.0])
-    axis = np.array([d[2], 0.0, -d[0]])  # +Y × d
-    q = np.array([axis[0], axis[1], axis[2], 1.0 + c])
-    return q / np.linalg.norm(q)
+def _shortest_arcs(d: np.ndarray) -> np.ndarray:
+    """(N, 4) unit quaternions (x, y, z, w) turning +Y onto the unit vectors d (N, 3)."""
+    c = d[:, 1]  # cos of the angle between +Y and d
+    q = np.stack([d[:, 2], np.zeros_like(c), -d[:, 0], 1.0 + c], axis=-1)  # (+Y × d, 1 + cos)
+    q[c < -1.0 + 1e-12] = [1.0, 0.0, 0.0, 0.0]  # d = −Y: half turn about X
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
 def axis_rotations(axis: np.ndarray) -> np.ndarray:
@@ -216,17 +152,13 @@ def axis_rotations(axis: np.ndarray) -> np.ndarray:
     F = axis.shape[0]
     length = np.linalg.norm(axis, axis=-1)
     good = np.isfinite(length) & (length > EPS_LENGTH)
-    q = np.full((F, 4), np.nan)
-    for f in np.flatnonzero(good):
-        q[f] = _shortest_arc(axis[f] / length[f])
     if not good.any():
-        q[:] = [0.0, 0.0, 0.0, 1.0]
-    else:
-        first = np.flatnonzero(good)[0]
-        q[:first] = q[first]
-        for f in range(first + 1, F):
-            if not good[f]:
-                q[f] = q[f - 1]
+        return np.tile([0.0, 0.0, 0.0, 1.0], (F, 1))
+    q = _shortest_arcs(axis[good] / length[good, None])
+    # frame f takes the last good frame at or before it (the first good one before any)
+    last = np.maximum.accumulate(np.where(good, np.arange(F), -1))
+    rank = np.cumsum(good) - 1  # index into q of the last good frame at or before f
+    q = q[np.where(last >= 0, rank, 0)]
     return continuous_quaternions(q)
 
 
@@ -258,13 +190,18 @@ def camera_to_world(R: np.ndarray) -> np.ndarray:
 
 
 def continuous_quaternions(q: np.ndarray) -> np.ndarray:
-    """(F, 4) unit quaternions with each one's sign chosen so that q_i · q_{i−1} ≥ 0."""
+    """(F, 4) unit quaternions with each one's sign chosen so that q_i · q_{i−1} ≥ 0.
+
+    The sign of frame i is the product of the signs of q_k · q_{k−1} for k ≤ i (a running product,
+    no loop over the frames).
+    """
     q = np.array(q, float)
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    for f in range(1, q.shape[0]):
-        if np.dot(q[f], q[f - 1]) < 0.0:
-            q[f] = -q[f]
-    return q
+    if q.shape[0] < 2:
+        return q
+    step = np.where(np.einsum("fi,fi->f", q[1:], q[:-1]) < 0.0, -1.0, 1.0)
+    sign = np.concatenate([[1.0], np.cumprod(step)])
+    return q * sign[:, None]
 
 
 @dataclass(frozen=True, eq=False)

@@ -21,11 +21,17 @@ VERSIONS = (1,)
 
 
 def _nullable(a: np.ndarray, decimals: int = 6):
-    """Nested lists with None for NaN entries of the last axis."""
+    """Nested lists with None in place of each last-axis row that holds a NaN."""
     a = np.asarray(a, float)
     if a.ndim == 1:
         return None if np.isnan(a).any() else np.round(a, decimals).tolist()
-    return [_nullable(x, decimals) for x in a]
+    out = np.round(a, decimals).tolist()
+    for idx in np.argwhere(np.isnan(a).any(axis=-1)):
+        row = out
+        for i in idx[:-1]:
+            row = row[i]
+        row[idx[-1]] = None
+    return out
 
 
 def proxy_to_dict(proxy, *, prior_file: str, view: dict, prior_search: dict | None = None) -> dict:

@@ -155,17 +155,16 @@ def pose_descriptor(points: np.ndarray, names: Sequence[str], *, relative: bool 
 # --------------------------------------------------------------------------------------------
 
 
-def _rotate(v: np.ndarray, angle: float) -> np.ndarray:
-    """Rotate (..., 2) image-plane vectors by ``angle`` radians (clockwise on screen, y down)."""
+def _rotate(v: np.ndarray, angle: float | np.ndarray) -> np.ndarray:
+    """Rotate (..., 2) image-plane vectors by ``angle`` radians (clockwise on screen, y down; an array
+    of angles broadcasts against v's leading axes)."""
     c, s = np.cos(angle), np.sin(angle)
     return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
 
 
-def _direction(v: np.ndarray) -> float | None:
-    """Polar angle of a 2D vector, or None when it is zero."""
-    if v[0] == 0 and v[1] == 0:
-        return None
-    return float(np.arctan2(v[1], v[0]))
+def _angles(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Polar angles (N,) of 2D vectors (N, 2), and whether each has a direction (is not zero)."""
+    return np.arctan2(v[:, 1], v[:, 0]), (v[:, 0] != 0) | (v[:, 1] != 0)
 
 
 def _descends(m: int, ancestor: int, parents: list[int]) -> bool:
@@ -177,24 +176,27 @@ def _descends(m: int, ancestor: int, parents: list[int]) -> bool:
     return False
 
 
-def _retarget_frame(
-    prior: np.ndarray, drawing: np.ndarray, upper: list[tuple[int, int]], parents: list[int],
+def _retarget_frames(
+    prior: np.ndarray, drawing: np.ndarray, seen: np.ndarray, upper: list[tuple[int, int]], parents: list[int],
 ) -> np.ndarray:
-    """x^m for one frame. ``prior``: (M, 2); ``drawing``: (M, 2) in the prior's columns, NaN where unknown.
+    """x^m for N frames that show the same markers. ``prior``: (N, M, 2); ``drawing``: (N, M, 2) in the
+    prior's columns; ``seen``: (M,) bool, the columns the drawing has in these frames.
 
     Links are placed root outwards. Each first keeps the prior's angle relative to its parent link
     (it turns by ``turn[parent]``, the amount the parent link turned); then, if the drawing shows it,
     it is turned onto the drawing (``_match_link`` / ``_match_subchain``). A marker matched to the
-    drawing is *settled*: nothing moves it afterwards.
+    drawing is *settled*: nothing moves it afterwards. Which branch a link takes depends only on
+    ``seen``, so the frames go together; where a direction is zero (per frame) that frame's link is
+    left as it is.
     """
     new = prior.copy()
-    turn = np.zeros(len(prior))
-    settled = np.zeros(len(prior), dtype=bool)
+    N, M = prior.shape[:2]
+    turn = np.zeros((N, M))
+    settled = np.zeros((N, M), dtype=bool)
     placed: list[int] = []
-    seen = np.isfinite(drawing).all(axis=1)
     for p, c in upper:
-        new[c] = new[p] + _rotate(prior[c] - prior[p], turn[p])
-        turn[c] = turn[p]
+        new[:, c] = new[:, p] + _rotate(prior[:, c] - prior[:, p], turn[:, p])
+        turn[:, c] = turn[:, p]
         placed.append(c)
         if not seen[c]:
             continue
@@ -209,15 +211,15 @@ def _match_link(
     p: int, c: int, prior: np.ndarray, drawing: np.ndarray,
     new: np.ndarray, turn: np.ndarray, settled: np.ndarray,
 ) -> None:
-    """Turn link p→c onto the drawing's p→c direction, keeping the prior's length."""
-    drawn = _direction(drawing[c] - drawing[p])
-    own = _direction(prior[c] - prior[p])
-    if drawn is None or own is None:  # the drawing shows no direction / zero-length prior link
-        return
-    length = np.hypot(*(prior[c] - prior[p]))
-    new[c] = new[p] + length * np.array([np.cos(drawn), np.sin(drawn)])
-    turn[c] = drawn - own
-    settled[c] = True
+    """Turn link p→c onto the drawing's p→c direction, keeping the prior's length (frames where the
+    drawing shows a direction and the prior's link has a length)."""
+    drawn, has_drawn = _angles(drawing[:, c] - drawing[:, p])
+    own, has_own = _angles(prior[:, c] - prior[:, p])
+    ok = has_drawn & has_own
+    length = np.hypot(*(prior[ok, c] - prior[ok, p]).T)
+    new[ok, c] = new[ok, p] + length[:, None] * np.stack([np.cos(drawn[ok]), np.sin(drawn[ok])], axis=-1)
+    turn[ok, c] = drawn[ok] - own[ok]
+    settled[ok, c] = True
 
 
 def _match_subchain(
@@ -239,16 +241,13 @@ def _match_subchain(
     while parents[first] != a:
         first = parents[first]
     moving = [m for m in placed if _descends(m, first, parents)]
-    if settled[moving].any():
-        return
-    drawn = _direction(drawing[c] - drawing[a])
-    current = _direction(new[c] - new[a])
-    if drawn is None or current is None:
-        return
-    phi = drawn - current
-    new[moving] = new[a] + _rotate(new[moving] - new[a], phi)
-    turn[moving] += phi
-    settled[c] = True
+    drawn, has_drawn = _angles(drawing[:, c] - drawing[:, a])
+    current, has_current = _angles(new[:, c] - new[:, a])
+    ok = ~settled[:, moving].any(axis=1) & has_drawn & has_current
+    phi = (drawn - current)[ok]
+    new[np.ix_(ok, moving)] = new[ok, a][:, None] + _rotate(new[np.ix_(ok, moving)] - new[ok, a][:, None], phi[:, None])
+    turn[np.ix_(ok, moving)] += phi[:, None]
+    settled[ok, c] = True
 
 
 def retarget_upper_body(
@@ -321,6 +320,9 @@ def retarget_upper_body(
     upper = [(p, c) for p, c, chain in walk if chain in UPPER_BODY_CHAINS]
     parents = subset_parents(prior_names)
     out = prior2d.copy()
-    for i in range(F):
-        out[i] = _retarget_frame(prior2d[i], drawing[i], upper, parents)
+    seen = np.isfinite(drawing).all(axis=-1)  # (F, M)
+    patterns, group = np.unique(seen, axis=0, return_inverse=True)
+    for k, pattern in enumerate(patterns):  # the frames that show the same markers, together
+        frames = np.flatnonzero(group.reshape(-1) == k)
+        out[frames] = _retarget_frames(prior2d[frames], drawing[frames], pattern, upper, parents)
     return out

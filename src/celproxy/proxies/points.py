@@ -12,8 +12,10 @@ Unknowns: X_ij, the homogeneous 3D position of marker j in frame i. Per frame, s
 - (celproxy) a weak pull X_ij ≈ X̃_ij, which keeps a marker that is not drawn in a frame determined:
   there it is filled from the prior and the smoothness term, and flagged.
 
-One marker's trajectory decouples from the others, so the whole system is block-banded: it is built
-as one scipy.sparse matrix and solved through its sparse normal equations in time linear in frames.
+One marker's trajectory decouples from the others, so the whole system is block-banded: its normal
+equations are built block by block (:func:`attachment_normal_equations`) and solved by a banded
+Cholesky in time linear in the frames. :func:`attachment_system` builds the stacked system itself as
+one scipy.sparse matrix (the reference the normal equations are checked against).
 """
 
 from __future__ import annotations
@@ -22,15 +24,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg import solveh_banded
-from scipy.sparse.linalg import spsolve
+from scipy.linalg import cho_solve_banded, cholesky_banded
 
 from ..config import POINT_WEIGHTS, PointWeights
 from ..core.camera import Camera
 from ..core.checks import Shapes
 from ..errors import EstimationError
 
-__all__ = ["AttachmentPoints", "attachment_system", "solve_attachment_points"]
+__all__ = ["AttachmentPoints", "AttachmentRows", "attachment_system", "attachment_normal_equations", "solve_attachment_points"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,32 +115,125 @@ def attachment_system(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
     return A, np.concatenate(rhs)
 
 
-#: The normal equations are solved as a banded system when their half-bandwidth is at most this (the
-#: unknowns are ordered marker by marker and frame by frame, so the smoothness rows only reach the next
-#: frame: a half-bandwidth of 7 for 4 unknowns a frame), else by a sparse LU.
-MAX_BANDWIDTH = 64
+#: Half-bandwidth of the normal equations with the unknowns ordered marker by marker, frame by frame,
+#: 4 a frame: a frame's 4 × 4 block, and the smoothness coupling of each coordinate to the next frame's.
+BANDWIDTH = 4
+#: Steps of iterative refinement on the normal equations (below).
+REFINEMENT_STEPS = 2
+#: Markers decouple, so they are solved in groups of about this many unknowns (a group's band and
+#: blocks stay in cache: one system for 20,000 frames × 20 markers ran ×2.5 slower per unknown).
+UNKNOWNS_PER_GROUP = 100_000
 
 
-def _solve_normal(A: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
-    """The least-squares solution of A x = b through AᵀA x = Aᵀb.
+@dataclass(frozen=True, eq=False)
+class AttachmentRows:
+    """The rows of :func:`attachment_system` per (marker, frame), without the sparse matrix; stored
+    marker-major, as the unknowns are, so that a group of markers is one contiguous slice.
 
-    AᵀA is symmetric positive definite and banded here, so a banded Cholesky (``scipy.linalg.
-    solveh_banded``, linear in the unknowns) replaces the general sparse LU; the two agree to rounding.
+    ray1, ray2 : (M, F, 4) the two weighted ray rows (zero where not drawn); depth : (M, F, 4) the
+    weighted depth row and depth_b : (M, F) its right-hand side; prior : (M, F, 3) metres;
+    weights : the PointWeights.
     """
-    AtA = (A.T @ A).tocsr()
-    rhs = A.T @ b
-    coo = AtA.tocoo()
-    u = int(np.abs(coo.row - coo.col).max()) if coo.nnz else 0
-    if u > MAX_BANDWIDTH:
-        return spsolve(AtA.tocsc(), rhs)
-    n = AtA.shape[0]
-    ab = np.zeros((u + 1, n))
-    for k in range(u + 1):  # upper form: ab[u - k, j] = AtA[j - k, j]
-        ab[u - k, k:] = AtA.diagonal(k)
-    try:
-        return solveh_banded(ab, rhs, check_finite=False)
-    except np.linalg.LinAlgError:  # not positive definite in floating point: the general solve says more
-        return spsolve(AtA.tocsc(), rhs)
+
+    ray1: np.ndarray
+    ray2: np.ndarray
+    depth: np.ndarray
+    depth_b: np.ndarray
+    prior: np.ndarray
+    weights: PointWeights
+
+    @classmethod
+    def build(cls, drawn: np.ndarray, camera: Camera, prior: np.ndarray, weights: PointWeights) -> AttachmentRows:
+        """From drawn (F, M, 2) pixels (NaN where not drawn), the camera and the prior (F, M, 3) metres."""
+        F, M = drawn.shape[:2]
+        Mp = camera.projection_matrices(F)  # (F, 3, 4)
+        vis = ~np.isnan(drawn[..., 0])
+        Xh = np.concatenate([prior, np.ones((F, M, 1))], axis=-1)
+        z = np.einsum("fa,fma->fm", Mp[:, 2], Xh)  # prior depth (K's last row is (0, 0, 1))
+        if (z <= 0).any():
+            raise EstimationError("attachment points: part of the prior lies behind the camera")
+        x = np.where(vis, drawn[..., 0], 0.0)[..., None]
+        y = np.where(vis, drawn[..., 1], 0.0)[..., None]
+        scale = np.where(vis, weights.ray / z, 0.0)[..., None]  # not drawn: no ray rows
+        m3 = np.broadcast_to(Mp[:, None, 2], (F, M, 4))
+
+        def mf(a):  # (F, M, ...) → contiguous (M, F, ...)
+            return np.ascontiguousarray(np.swapaxes(a, 0, 1))
+
+        return cls(mf((-Mp[:, None, 1] + y * m3) * scale), mf((Mp[:, None, 0] - x * m3) * scale),
+                   mf(weights.depth * m3), mf(weights.depth * z), mf(np.asarray(prior, float)), weights)
+
+    def normal_equations(self) -> tuple[np.ndarray, np.ndarray]:
+        """AᵀA in ``scipy.linalg.solveh_banded``'s upper form, ab : (BANDWIDTH + 1, 4 M F)
+        (ab[u − k, j] = AᵀA[j − k, j]), and Aᵀb : (4 M F,), marker-major like the unknowns.
+
+        Each (marker, frame) gives a 4 × 4 block of outer products (both ray rows, the depth row, the
+        pull to the prior, the normalisation); the smoothness rows add s² I to a frame's block and
+        −s² I between a frame and the next.
+        """
+        w = self.weights
+        M, F = self.depth_b.shape
+        D = sum(np.einsum("mfa,mfb->mfab", r, r) for r in (self.ray1, self.ray2, self.depth))
+        D += np.diag([w.prior ** 2] * 3 + [w.normalisation ** 2])
+        rhs = self.depth_b[..., None] * self.depth
+        rhs[..., :3] += w.prior ** 2 * self.prior
+        rhs[..., 3] += w.normalisation ** 2
+        s2 = w.smoothness ** 2
+        if F > 1:  # each frame is in one smoothness row with each neighbour
+            neighbours = np.full(F, 2.0)
+            neighbours[[0, -1]] = 1.0
+            D += s2 * neighbours[:, None, None] * np.eye(4)
+        u = BANDWIDTH
+        ab = np.zeros((u + 1, 4 * F * M))
+        for d in range(4):
+            band = ab[u - d].reshape(M, F, 4)
+            for a in range(4 - d):
+                band[:, :, a + d] = D[:, :, a, a + d]
+        if F > 1:
+            ab[0].reshape(M, F, 4)[:, 1:] = -s2  # X_ij − X_(i+1)j, coordinate by coordinate
+        return ab, rhs.reshape(-1)
+
+    def gradient(self, X: np.ndarray) -> np.ndarray:
+        """Aᵀ (b − A X) : (4 M F,) marker-major, for X : (M, F, 4), from the rows (no AᵀA)."""
+        w = self.weights
+        g = np.zeros_like(X)
+        for r, b in ((self.ray1, 0.0), (self.ray2, 0.0), (self.depth, self.depth_b)):
+            g += r * (b - np.einsum("mfa,mfa->mf", r, X))[..., None]
+        g[..., :3] += w.prior ** 2 * (self.prior - X[..., :3])
+        g[..., 3] += w.normalisation ** 2 * (1.0 - X[..., 3])
+        d = w.smoothness ** 2 * (X[:, 1:] - X[:, :-1])  # rows s (X_i − X_(i+1)), right-hand side 0
+        g[:, :-1] += d
+        g[:, 1:] -= d
+        return g.reshape(-1)
+
+    def markers(self, group: slice) -> AttachmentRows:
+        """The rows of the markers ``group`` only (contiguous views: markers decouple)."""
+        return AttachmentRows(self.ray1[group], self.ray2[group], self.depth[group],
+                              self.depth_b[group], self.prior[group], self.weights)
+
+
+def attachment_normal_equations(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
+                                weights: PointWeights = POINT_WEIGHTS) -> tuple[np.ndarray, np.ndarray]:
+    """AᵀA (banded upper form) and Aᵀb of :func:`attachment_system`, built block by block without A
+    (:meth:`AttachmentRows.normal_equations`)."""
+    return AttachmentRows.build(drawn, camera, prior, weights).normal_equations()
+
+
+def _solve_group(rows: AttachmentRows) -> np.ndarray:
+    """X (m, F, 4), homogeneous, of the markers in ``rows``."""
+    m, F = rows.depth_b.shape
+    ab, rhs = rows.normal_equations()
+    try:  # symmetric positive definite and banded: a banded Cholesky, linear in the frames
+        factor = (cholesky_banded(ab, check_finite=False), False)
+    except np.linalg.LinAlgError as exc:
+        raise EstimationError("attachment points: the system is singular") from exc
+    X = cho_solve_banded(factor, rhs, check_finite=False).reshape(m, F, 4)
+    # AᵀA squares the rows' condition (~10¹¹ here: pixels against the normalisation), so its solve
+    # alone is good to ~1e-5 m; refining with the residual of the rows themselves (corrected
+    # semi-normal equations, Björck 1987) brings it to the least-squares solution's own accuracy.
+    for _ in range(REFINEMENT_STEPS):
+        X = X + cho_solve_banded(factor, rows.gradient(X), check_finite=False).reshape(m, F, 4)
+    return X
 
 
 def solve_attachment_points(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
@@ -160,9 +254,13 @@ def solve_attachment_points(drawn: np.ndarray, camera: Camera, prior: np.ndarray
     shapes.check("drawn", drawn, "F, M, 2")
     shapes.check("prior", prior, "F, M, 3")
     F, M = shapes["F"], shapes["M"]
-    A, b = attachment_system(drawn, camera, prior, weights)
-    X = _solve_normal(A, b)
-    X = X.reshape(M, F, 4).transpose(1, 0, 2)
+    rows = AttachmentRows.build(drawn, camera, prior, weights)
+    X = np.empty((M, F, 4))
+    step = max(1, UNKNOWNS_PER_GROUP // (4 * F))
+    for first in range(0, M, step):
+        group = slice(first, min(M, first + step))
+        X[group] = _solve_group(rows.markers(group))
+    X = X.transpose(1, 0, 2)
     if not np.isfinite(X).all() or np.any(np.abs(X[..., 3]) < 1e-9):
         raise EstimationError("attachment points: the system is singular")
     pts = X[..., :3] / X[..., 3:4]

@@ -27,7 +27,7 @@ from scipy.spatial.transform import Rotation
 from ..config import SKELETON_WEIGHTS, SkeletonWeights
 from ..core.camera import view_rotation
 from ..core.markers import LIMBS, ResolvedProfile
-from ..core.motion import Motion, forward_kinematics
+from ..core.motion import Motion
 from ..core.rotations import rotation_y
 from ..core.sampling import frame_weights, sample_frames
 from ..errors import EstimationError
@@ -128,15 +128,18 @@ def solve_skeleton_markers(
     b_in = (xm - (pel @ R2.T)[:, None]).reshape(F, -1)  # (F, 2M), without u
     r_in = b_in - np.einsum("ij,mj->mi", R2, mu.reshape(M, 3)).reshape(-1)  # b_in − A_in μ / u
     rhs = (u ** 2) * r_in @ RV + (w ** 2) * (rel_prior.reshape(F, -1) - mu) @ V  # (F, P)
-    lhs = np.broadcast_to(const, (F, P_dims, P_dims)).copy()
+    rows, targets = [], []
     for a, c in pairs:
         L = lengths[(a, c)]
         d = prior[:, a] - prior[:, c]  # (F, 3)
         s_ = weights.bone / (2 * max(L, 1e-6))
-        row = 2 * s_ * d @ (Vm[a] - Vm[c])  # (F, P): this bone's row of A V
-        target = s_ * (L ** 2 + (d * d).sum(-1)) - 2 * s_ * (d * (mu[3 * a:3 * a + 3] - mu[3 * c:3 * c + 3])).sum(-1)
-        lhs += row[:, :, None] * row[:, None, :]
-        rhs += row * target[:, None]
+        rows.append(2 * s_ * d @ (Vm[a] - Vm[c]))  # (F, P): this bone's row of A V
+        targets.append(s_ * (L ** 2 + (d * d).sum(-1)) - 2 * s_ * (d * (mu[3 * a:3 * a + 3] - mu[3 * c:3 * c + 3])).sum(-1))
+    lhs = np.broadcast_to(const, (F, P_dims, P_dims)).copy()
+    if pairs:
+        B, T = np.stack(rows, axis=1), np.stack(targets, axis=1)  # (F, bones, P), (F, bones)
+        lhs += np.swapaxes(B, 1, 2) @ B
+        rhs += np.einsum("fbp,fb->fp", B, T)
     coef = np.linalg.solve(lhs, rhs[..., None])[..., 0]
     X = (mu + coef @ V.T).reshape(F, M, 3) + pel[:, None]
     return X
@@ -147,8 +150,8 @@ def sample_motion(motion: Motion, times: np.ndarray, fps: float) -> Motion:
     lo, hi, w = frame_weights(times, motion.n_frames)
     root = sample_frames(motion.root_translation, times)
     J = motion.skeleton.n_joints
-    q0 = Rotation.from_matrix(motion.rotations[lo].reshape(-1, 3, 3)).as_quat().reshape(-1, J, 4)
-    q1 = Rotation.from_matrix(motion.rotations[hi].reshape(-1, 3, 3)).as_quat().reshape(-1, J, 4)
+    q = Rotation.from_matrix(motion.rotations.reshape(-1, 3, 3)).as_quat().reshape(-1, J, 4)  # each source frame once
+    q0, q1 = q[lo], q[hi]
     q1 = np.where((q0 * q1).sum(-1, keepdims=True) < 0, -q1, q1)
     q = (1 - w)[:, None, None] * q0 + w[:, None, None] * q1
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
@@ -205,23 +208,43 @@ def markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, 
     markers : (F, M, 3) float, metres, in the prior's world
     """
     skel = base.skeleton
+    F, J = base.rotations.shape[:2]
     joint_of = {profile.joint_of(m): k for k, m in enumerate(names) if m in profile.markers}
     nxt = _next_markers(skel.parents, joint_of)
     rot = base.rotations.copy()
-    for j in sorted(joint_of):
-        kids = nxt[j]
-        if not kids:
-            continue
-        pos, ori = forward_kinematics(skel, base.root_translation, rot, base.joint_translations)
-        v = np.stack([pos[:, c] - pos[:, j] for c in kids], axis=1)
-        u = np.stack([markers[:, joint_of[c]] - markers[:, joint_of[j]] for c in kids], axis=1)
-        Q = _align(v, u)  # world-frame turn at joint j
-        p = skel.parents[j]
-        if p < 0:
-            rot[:, j] = Q @ rot[:, j]
-        else:
-            G = ori[:, p]
-            rot[:, j] = np.einsum("fba,fbc,fcd,fde->fae", G, Q, G, rot[:, j])
+    jt = base.joint_translations
+
+    def offset(j: int) -> np.ndarray:  # (F, 3, 1) joint j's local offset from its parent
+        return np.broadcast_to((skel.offsets[j] if jt is None else jt[:, j])[..., None], (F, 3, 1))
+
+    def below(j: int, c: int, O: np.ndarray) -> np.ndarray:
+        """(F, 3) joint c minus joint j, j oriented O (F, 3, 3); the joints between keep their rotations."""
+        path = [c]
+        while skel.parents[path[-1]] != j:
+            path.append(int(skel.parents[path[-1]]))
+        v, G = np.zeros((F, 3, 1)), O
+        for k in reversed(path):
+            v = v + G @ offset(k)
+            G = G @ rot[:, k]
+        return v[..., 0]
+
+    # One pass root outwards (forward kinematics with each marker joint turned as it is reached): a
+    # joint's parents are final when it is, so its turn sees the same chain as a fresh forward
+    # kinematics would (a pass per joint instead would cost J passes).
+    ori = np.empty((F, J, 3, 3))
+    pos = np.empty((F, J, 3))
+    eye = np.broadcast_to(np.eye(3), (F, 3, 3))
+    for j in range(J):
+        p = int(skel.parents[j])
+        G = eye if p < 0 else ori[:, p]
+        pos[:, j] = base.root_translation if p < 0 else pos[:, p] + (G @ offset(j))[..., 0]
+        kids = nxt.get(j, [])
+        if kids:
+            v = np.stack([below(j, c, G @ rot[:, j]) for c in kids], axis=1)
+            u = np.stack([markers[:, joint_of[c]] - markers[:, joint_of[j]] for c in kids], axis=1)
+            Q = _align(v, u)  # world-frame turn at joint j
+            rot[:, j] = np.swapaxes(G, -1, -2) @ Q @ G @ rot[:, j]
+        ori[:, j] = G @ rot[:, j]
     return Motion(base.fps, skel, base.root_translation, rot, base.joint_translations)
 
 
