@@ -122,6 +122,28 @@ def solve(drawing: Path, prior_path: Path, output: Path, **options) -> None:
     show.out.print(f"wrote {output}/: " + ", ".join(p.name for p in run.files))
 
 
+@main.command()
+@click.argument("drawing", type=opt.PathArg)
+@opt.PROPAGATE
+def propagate(drawing: Path, output: Path, **options) -> None:
+    """Suggest the markers of every frame from a few annotated keyframes.
+
+    The prior is fitted to the keyframes only (time warp, view, camera), placed on every other frame,
+    displaced onto the keyframes and refined by tracking in the images. OUTPUT is the drawing with its
+    points unchanged and the suggestions stored as not yet confirmed (celproxy.drawing version 2):
+    annotate shows them, and solve takes them as drawn unless --confirmed-only.
+    """
+    from .commands.propagate import run_propagate
+
+    run = run_propagate(drawing, output, **options)
+    for note in run.notes:
+        show.out.print(f"note: {note}")
+    parts = ", ".join(f"{n} {k}" for k, n in run.counts.items() if n)
+    show.out.print(f"{run.method}{' with ' + run.prior if run.prior else ''}, from keyframes "
+                   f"{', '.join(map(str, run.keyframes))}: {parts or 'nothing to suggest'}")
+    show.out.print(f"wrote {output}")
+
+
 @main.command("find-prior")
 @click.argument("drawing", type=opt.PathArg)
 @click.argument("library", type=opt.PathArg)

@@ -15,7 +15,7 @@ from .config import COMMAND_DEFAULTS, DEFAULT_FOCAL_FACTOR, SETTINGS
 from .errors import CelproxyError, Interrupted, describe_error
 from .synth import SynthOptions
 
-__all__ = ["PathArg", "options", "output_option", "MARKERS_MAP", "FIT", "IMPORT", "SYNTH", "SIMULATE", "LEVELS", "BATCH", "EVALUATE", "FIND_PRIOR", "PREVIEW", "Group"]
+__all__ = ["PathArg", "options", "output_option", "MARKERS_MAP", "FIT", "IMPORT", "SYNTH", "SIMULATE", "LEVELS", "BATCH", "EVALUATE", "FIND_PRIOR", "PROPAGATE", "PREVIEW", "Group"]
 
 PathArg = click.Path(path_type=Path)
 _SYNTH = SynthOptions()
@@ -49,6 +49,7 @@ FIT = options(
     MARKERS_MAP,
     click.option("--weight", "weights", multiple=True, metavar="SECTION.NAME=VALUE",
                  help="Override a weight of celproxy.config (sections: " + ", ".join(SETTINGS.__dataclass_fields__) + "; e.g. camera.smoothness=2)."),
+    click.option("--confirmed-only", is_flag=True, help="Leave out the drawing's suggested markers (celproxy propagate) that no one confirmed."),
 )
 
 
@@ -147,6 +148,19 @@ FIND_PRIOR = options(
     click.option("--top", type=int, default=COMMAND_DEFAULTS.top, show_default=True, help="How many clips to list."),
     click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table."),
     click.option("--rebuild-index", is_flag=True, help="Read every BVH file again (and rewrite the index)."),
+)
+
+PROPAGATE = options(
+    click.option("--prior", "prior_path", type=PathArg, help="The motion-capture prior (BVH), or a folder of clips to choose it from."),
+    click.option("--keyframes", metavar="0,8,16", help="The annotated frames to start from (default: every frame with all of its markers)."),
+    click.option("--method", type=click.Choice(["interpolation", "prior", "prior+tracking"]), default="prior+tracking", show_default=True,
+                 help="interpolation: between keyframes; prior: the fitted prior displaced onto the keyframes; prior+tracking: refined in the images."),
+    click.option("--view", nargs=2, type=float, metavar="AZ EL", help="The artist's view relative to the character (degrees); searched when not given."),
+    click.option("--focal", type=float, help=FOCAL_HELP),
+    MARKERS_MAP,
+    click.option("--weight", "weights", multiple=True, metavar="SECTION.NAME=VALUE", help="Override a weight of celproxy.config (e.g. suggest.lk_window=31)."),
+    click.option("-o", "--output", type=PathArg, required=True, help="The drawing file to write (with the suggestions)."),
+    click.option("--force", is_flag=True, help="Overwrite the output even if it is not a celproxy drawing."),
 )
 
 PREVIEW = options(

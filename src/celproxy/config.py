@@ -452,6 +452,31 @@ COMMAND_DEFAULTS = CommandDefaults()
 
 
 @dataclass(frozen=True)
+class SuggestSettings:
+    """``celproxy propagate``: markers suggested between keyframes (:mod:`celproxy.prior.suggest`).
+
+    Tracking is OpenCV's pyramidal Lucas–Kanade from the nearest keyframe on each side, started at the
+    prior's suggestion; a track is kept when its forward–backward error is small and it stays near that
+    suggestion (the prior says where the marker can be).
+    """
+
+    lk_window: int = 21  # pixels, the Lucas–Kanade window side
+    lk_levels: int = 3  # pyramid levels above the image
+    lk_iterations: int = 30
+    forward_backward_px: float = 1.0  # a track whose return misses its start by more is dropped
+    gate_fraction: float = 0.02  # of the image diagonal: a track this far from the prior's suggestion is dropped
+    #: ... and, per marker, a track farther than gate_loo × the suggestion's own expected error (its
+    #: left-out keyframes' RMS, at twice the spacing), but at least gate_min_px
+    gate_loo: float = 2.0
+    gate_min_px: float = 2.0
+    confidence_px: float = 4.0  # pixels of disagreement that halve (roughly) a suggestion's confidence
+
+
+SUGGEST_SETTINGS = SuggestSettings()
+__all__ += ["SuggestSettings", "SUGGEST_SETTINGS"]
+
+
+@dataclass(frozen=True)
 class Settings:
     """Every weight class a solve uses, by section: what ``--weight SECTION.NAME=VALUE`` reaches."""
 
@@ -461,6 +486,7 @@ class Settings:
     points: PointWeights = POINT_WEIGHTS
     scan: ScanSettings = SCAN_SETTINGS
     skeleton: SkeletonWeights = SKELETON_WEIGHTS
+    suggest: SuggestSettings = SUGGEST_SETTINGS
 
 
 SETTINGS = Settings()

@@ -48,7 +48,7 @@ from .proxies.skeleton import (
 )
 from .proxies.volumes import solve_volumes
 
-__all__ = ["PriorAlignment", "common_markers", "sample_prior", "perspective_prior", "refine_times", "align_prior", "LEVELS", "check_levels",
+__all__ = ["PriorAlignment", "KeyframeFit", "fit_keyframes", "common_markers", "sample_prior", "perspective_prior", "refine_times", "align_prior", "LEVELS", "check_levels",
            "SolveResult", "solve_proxy", "solve_skeleton"]
 
 
@@ -245,6 +245,55 @@ def align_prior(
     notes += depth_check(drawn, points, cam.frames(F))
     return PriorAlignment(names, final_warp, (float(view[0]), float(view[1])), mirrored, search, cam,
                           camera is None, points, xm, err, registration, estimate, tuple(notes))
+
+
+@dataclass(frozen=True, eq=False)
+class KeyframeFit:
+    """The prior fitted to a drawing's keyframes only (``celproxy propagate``).
+
+    keyframes : (K,) drawn frames the fit used. alignment : :func:`align_prior` on those frames.
+    prior_times : (F,) fractional clip frame of every drawn frame (the keyframes' warp, interpolated).
+    camera : every frame's camera (the keyframes' estimated parameters interpolated). prior_px : (F, M, 2)
+    pixels, the prior's projection in the drawing's columns (NaN for markers the prior lacks).
+    """
+
+    keyframes: np.ndarray
+    alignment: PriorAlignment
+    prior_times: np.ndarray
+    camera: Camera
+    prior_px: np.ndarray
+
+
+def fit_keyframes(drawing: DrawnSequence, keyframes: np.ndarray, prior_markers: np.ndarray, prior_names: tuple[str, ...],
+                  prior_fps: float, *, view=None, focal: float | None = None, settings: Settings = SETTINGS) -> KeyframeFit:
+    """Fit the prior to the keyframes of ``drawing`` (time warp, view, estimated camera, as
+    :func:`align_prior` does, on the keyframes as a sequence of their own), then place the prior on
+    every frame: its clip time and the camera's parameters (yaw, pitch, roll, centre) are interpolated
+    linearly between the keyframes, and the prior sampled at those times is projected."""
+    from .camera.estimate import camera_rotation
+
+    keys = np.asarray(keyframes, int)
+    F = drawing.n_frames
+    step = float(np.median(np.diff(keys))) if len(keys) > 1 else 1.0
+    sub = DrawnSequence(drawing.markers, drawing.points[keys], drawing.image_size, drawing.fps / step,
+                        tuple(drawing.images[k] for k in keys), {}, tuple(drawing.segmentations[k] for k in keys))
+    al = align_prior(sub, prior_markers, prior_names, prior_fps, view=view, focal=focal, settings=settings)
+    dcols, pcols, names = common_markers(drawing, prior_names)
+    frames = np.arange(F)
+    times = np.interp(frames, keys, al.warp.prior_times)
+    prior = prior_markers[:, pcols]
+    if al.mirrored:
+        prior = reflect_prior(prior, names)
+    points = sample_prior(prior, times)
+    P = al.estimate.params  # (K, 6): yaw, pitch, roll (degrees), centre (metres)
+    angles = np.degrees(np.unwrap(np.radians(P[:, :3]), axis=0))
+    Pf = np.stack([np.interp(frames, keys, col) for col in np.concatenate([angles, P[:, 3:]], axis=1).T], axis=1)
+    R = camera_rotation(Pf[:, 0], Pf[:, 1], Pf[:, 2])
+    K = al.camera.K[:1] if al.camera.K.ndim == 3 else al.camera.K[None]
+    cam = Camera(np.repeat(K, F, axis=0), R, -np.einsum("fab,fb->fa", R, Pf[:, 3:]), drawing.image_size)
+    px = np.full((F, len(drawing.markers), 2), np.nan)
+    px[:, dcols] = cam.project(points)
+    return KeyframeFit(keys, al, times, cam, px)
 
 
 def view_of_registration(registration: Registration, camera: Camera) -> tuple[float, float]:

@@ -55,7 +55,10 @@ def test_drawing_round_trip(tmp_path):
     "mutate, match, frame, field",
     [
         (lambda d: d.update(format="celproxy.camera"), 'expected "format": "celproxy.drawing"', None, "format"),
-        (lambda d: d.update(version=2), "unsupported version 2", None, "version"),
+        (lambda d: d.update(version=3), "unsupported version 3", None, "version"),
+        (lambda d: d["frames"][0].update(suggested={}), "suggested. needs version 2", 0, "suggested"),
+        (lambda d: d.update(version=2) or d["frames"][0].update(suggested={"pelvis": {"at": [1, 2], "source": "guess"}}), "unknown source", 0, "suggested.pelvis.source"),
+        (lambda d: d.update(version=2) or d["frames"][0].update(suggested={"pelvis": {"at": [1, 2], "source": "prior", "confidence": 2}}), "from 0 to 1", 0, "suggested.pelvis.confidence"),
         (lambda d: d.update(markers=["pelvis", "elbow"]), "unknown marker name 'elbow'", None, "markers"),
         (lambda d: d["frames"][1]["points"].update(l_elbow=[1, 2]), "marker 'l_elbow': not in the file's 'markers' list", 1, "points.l_elbow"),
         (lambda d: d["frames"][1]["points"].update(nose=[1, 2]), "marker 'nose': unknown marker", 1, "points.nose"),
@@ -156,3 +159,35 @@ def test_atomic_write_keeps_old_file_on_failure(tmp_path, monkeypatch):
         write_drawing(seq, p)
     assert p.read_text() == before
     assert sorted(x.name for x in tmp_path.iterdir()) == ["d.json"]  # no temporary left behind
+
+
+def test_suggestions_round_trip_and_count_as_drawn_unless_confirmed_only(tmp_path):
+    """A drawing with suggested markers is written as version 2 (version 1 without), read back the same,
+    and with_suggestions() takes them as drawn where nothing is confirmed."""
+    from celproxy.core.drawing import SUGGESTION_SOURCES, DrawnSequence, Suggestions
+
+    F, M = 4, 3
+    pts = np.full((F, M, 2), np.nan)
+    pts[0] = [[10, 20], [30, 40], [50, 60]]
+    sp = np.full((F, M, 2), np.nan)
+    sp[1] = [[11, 21], [31, 41], [51, 61]]
+    sp[0, 0] = [99, 99]  # where a point is confirmed: dropped
+    src = np.zeros((F, M), int)
+    src[1] = [1, 2, 3]
+    src[0, 0] = 2
+    conf = np.where(src > 0, 0.5, 0.0)
+    seq = DrawnSequence(("pelvis", "l_knee", "r_knee"), pts, (200, 100), 24.0, suggested=Suggestions(sp, src, conf))
+    assert seq.suggested.present.sum() == 3 and not seq.suggested.present[0].any()
+    out = tmp_path / "d.json"
+    write_drawing(seq, out)
+    doc = json.loads(out.read_text())
+    assert doc["version"] == 2 and doc["frames"][1]["suggested"]["r_knee"] == {"at": [51.0, 61.0], "source": "tracked", "confidence": 0.5}
+    back = read_drawing(out)
+    np.testing.assert_array_equal(back.suggested.source, seq.suggested.source)
+    np.testing.assert_allclose(back.suggested.points[1], sp[1])
+    merged = back.with_suggestions()
+    assert merged.suggested is None and merged.visible[:2].all() and not merged.visible[2:].any()
+    assert not back.confirmed_only().visible[1].any()
+    write_drawing(back.confirmed_only(), out)
+    assert json.loads(out.read_text())["version"] == 1
+    assert SUGGESTION_SOURCES[3] == "tracked"

@@ -54,14 +54,16 @@ class AlignRun:
 def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: Path | None = None,
               focal: float | None = None, band: int | None = None, prior_range: str | None = None,
               markers_map: Path | None = None, weights=None, output: Path | None = None,
-              extra_inputs: tuple = (), force: bool = False, drawing: DrawnSequence | None = None) -> AlignRun:
+              extra_inputs: tuple = (), force: bool = False, drawing: DrawnSequence | None = None,
+              confirmed_only: bool = False) -> AlignRun:
     """Load, align (:func:`celproxy.pipeline.align_prior`), and return an :class:`AlignRun`.
 
     ``view``: (azimuth, elevation) relative to the character, degrees (None: searched). ``weights``:
     ``SECTION.NAME=VALUE`` overrides (:func:`~celproxy.commands.options.parse_weights`) or a
     :class:`~celproxy.config.Settings`. ``output``: the folder the caller will write; checked against
     every input (``extra_inputs`` too) before the fit, so a run that could not write its result fails at
-    once. ``drawing``: the drawing already read from ``drawing_path`` (not read again).
+    once. ``drawing``: the drawing already read from ``drawing_path`` (not read again). The drawing's
+    suggested markers (``celproxy propagate``) are fitted as drawn, unless ``confirmed_only``.
     """
     from ..io.outdir import check_output_folder
 
@@ -69,6 +71,7 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
     if drawing is None:
         drawing = read_drawing(drawing_path)
     inputs = [*drawing_files(drawing_path, drawing), prior_path, camera_path, markers_map, *extra_inputs]
+    drawing = drawing.confirmed_only() if confirmed_only else drawing.with_suggestions()
     drawing, derived = with_derived_markers(drawing)
     if output is not None:
         check_output_folder(output, inputs=inputs, force=force)

@@ -22,7 +22,7 @@ def run_find_prior(drawing_path: Path, library: Path, *, top: int = COMMAND_DEFA
     if top < 1:
         raise InputError(f"--top must be at least 1, got {top}", field="top")
     if drawing is None:
-        drawing = read_drawing(drawing_path)
+        drawing = read_drawing(drawing_path).with_suggestions()
     lib = load_library(library, rebuild=rebuild)
     return lib, search_library(drawing, lib.clips, top=top)
 

@@ -42,7 +42,7 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
               focal: float | None = None, band: int | None = None, prior_range: str | None = None,
               markers_map: Path | None = None, weights=None,
               pca_set: tuple[Path, ...] = (), pca_dims: str | int | None = None, force: bool = False,
-              usd_ascii: bool = False, progress: Callable[[str], None] | None = None) -> SolveRun:
+              usd_ascii: bool = False, confirmed_only: bool = False, progress: Callable[[str], None] | None = None) -> SolveRun:
     """``celproxy solve``: the whole chain, written into ``output`` (replaced as a whole).
 
     ``levels``, ``points``: names or comma-separated text; ``weights``: ``SECTION.NAME=VALUE`` overrides;
@@ -61,6 +61,7 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
     settings = replace(settings, skeleton=replace(settings.skeleton, pca_dims=parse_pca_dims(pca_dims)))
     library = Path(prior_path) if Path(prior_path).is_dir() else None
     drawing = read_drawing(drawing_path)
+    drawing = drawing.confirmed_only() if confirmed_only else drawing.with_suggestions()  # suggestions count as drawn
     check_output_folder(output, inputs=[*drawing_files(drawing_path, drawing), prior_path, camera_path, markers_map,
                                         *pca_set], force=force)
     chosen = None

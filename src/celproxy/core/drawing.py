@@ -8,9 +8,49 @@ import numpy as np
 
 from .markers import LIMBS, check_marker_names
 
-__all__ = ["DrawnSequence", "LIMB_NAMES", "DERIVED_MARKERS", "with_derived_markers"]
+__all__ = ["DrawnSequence", "Suggestions", "SUGGESTION_SOURCES", "LIMB_NAMES", "DERIVED_MARKERS", "with_derived_markers"]
 
 LIMB_NAMES: tuple[str, ...] = tuple(l.name for l in LIMBS)
+
+
+#: Where a suggested (not yet confirmed) marker came from, by code: 1 the drawn keyframes interpolated,
+#: 2 the fitted prior's projection (displaced to the keyframes), 3 tracked in the images from a keyframe.
+SUGGESTION_SOURCES: tuple[str, ...] = ("", "interpolated", "prior", "tracked")
+
+
+@dataclass(frozen=True, eq=False)
+class Suggestions:
+    """Markers suggested by ``celproxy propagate`` and not yet confirmed by the user.
+
+    points : (F, M, 2) float, pixels, NaN where there is no suggestion. source : (F, M) int, an index of
+    :data:`SUGGESTION_SOURCES` (0 where there is none). confidence : (F, M) float in [0, 1].
+    """
+
+    points: np.ndarray
+    source: np.ndarray
+    confidence: np.ndarray
+
+    def __post_init__(self) -> None:
+        pts = np.array(self.points, dtype=float)
+        F, M = pts.shape[:2]
+        src = np.array(self.source, dtype=np.int8).reshape(F, M)
+        conf = np.clip(np.nan_to_num(np.array(self.confidence, dtype=float).reshape(F, M)), 0.0, 1.0)
+        none = np.isnan(pts).any(axis=-1)
+        pts[none] = np.nan
+        src[none] = 0
+        conf[none] = 0.0
+        if ((src < 0) | (src >= len(SUGGESTION_SOURCES)) | (~none & (src == 0))).any():
+            raise ValueError(f"Suggestions: each suggestion needs a source, one of {', '.join(SUGGESTION_SOURCES[1:])}")
+        for a in (pts, src, conf):
+            a.setflags(write=False)
+        object.__setattr__(self, "points", pts)
+        object.__setattr__(self, "source", src)
+        object.__setattr__(self, "confidence", conf)
+
+    @property
+    def present(self) -> np.ndarray:
+        """(F, M) bool: where there is a suggestion."""
+        return self.source > 0
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,6 +75,9 @@ class DrawnSequence:
         marker; p2, p3 at its second). NaN in frames where none is given.
     segmentations : tuple of (str or None), (F,)
         Path of each frame's body-part segmentation (or figure mask) image, or None.
+    suggested : Suggestions or None
+        Markers suggested and not yet confirmed (``celproxy propagate``); ``points`` holds the
+        confirmed ones only. A suggestion where a point is confirmed is dropped.
     """
 
     markers: tuple[str, ...]
@@ -44,6 +87,7 @@ class DrawnSequence:
     images: tuple[str | None, ...] = ()
     boxes: dict[str, np.ndarray] = field(default_factory=dict)
     segmentations: tuple[str | None, ...] = ()
+    suggested: Suggestions | None = None
 
     def __post_init__(self) -> None:
         markers = check_marker_names(self.markers)
@@ -74,7 +118,19 @@ class DrawnSequence:
                 raise ValueError(f"DrawnSequence: boxes[{name!r}] must be ({F}, 4, 2); got {b.shape}")
             b.setflags(write=False)
             boxes[name] = b
+        sug = self.suggested
+        if sug is not None:
+            if sug.points.shape != pts.shape:
+                raise ValueError(f"DrawnSequence: suggested points must be {pts.shape}; got {sug.points.shape}")
+            confirmed = ~np.isnan(pts[..., 0])
+            if (sug.present & confirmed).any() or not sug.present.any():
+                keep = sug.present & ~confirmed
+                sug = Suggestions(np.where(keep[..., None], sug.points, np.nan), np.where(keep, sug.source, 0),
+                                  np.where(keep, sug.confidence, 0.0))
+            if not sug.present.any():
+                sug = None
         pts.setflags(write=False)
+        object.__setattr__(self, "suggested", sug)
         object.__setattr__(self, "markers", markers)
         object.__setattr__(self, "points", pts)
         object.__setattr__(self, "image_size", (w, h))
@@ -94,6 +150,21 @@ class DrawnSequence:
 
     def column(self, marker: str) -> int:
         return self.markers.index(marker)
+
+    def with_suggestions(self) -> DrawnSequence:
+        """The sequence with its suggested markers taken as drawn (what the solving commands use unless
+        told ``--confirmed-only``); itself when it has none."""
+        if self.suggested is None:
+            return self
+        pts = np.where(self.suggested.present[..., None], self.suggested.points, self.points)
+        return DrawnSequence(self.markers, pts, self.image_size, self.fps, self.images, self.boxes, self.segmentations)
+
+    def confirmed_only(self) -> DrawnSequence:
+        """The sequence without its suggestions."""
+        if self.suggested is None:
+            return self
+        return DrawnSequence(self.markers, self.points, self.image_size, self.fps, self.images, self.boxes,
+                             self.segmentations)
 
     def visibility_counts(self) -> dict[str, int]:
         """Number of frames each marker is visible in."""
@@ -120,5 +191,12 @@ def with_derived_markers(seq: DrawnSequence) -> tuple[DrawnSequence, dict[str, t
         return seq, {}
     cols = [np.mean([seq.points[:, seq.column(p)] for p in pair], axis=0) for pair in extra.values()]
     points = np.concatenate([seq.points, np.stack(cols, axis=1)], axis=1)
+    sug = seq.suggested
+    if sug is not None:
+        n = len(extra)
+        F = seq.n_frames
+        sug = Suggestions(np.concatenate([sug.points, np.full((F, n, 2), np.nan)], axis=1),
+                          np.concatenate([sug.source, np.zeros((F, n), np.int8)], axis=1),
+                          np.concatenate([sug.confidence, np.zeros((F, n))], axis=1))
     return DrawnSequence(seq.markers + tuple(extra), points, seq.image_size, seq.fps, seq.images, seq.boxes,
-                         seq.segmentations), extra
+                         seq.segmentations, sug), extra

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..config import TOL
-from ..core.drawing import LIMB_NAMES, DrawnSequence
+from ..core.drawing import LIMB_NAMES, SUGGESTION_SOURCES, DrawnSequence, Suggestions
 from ..core.markers import MARKER_PARENT, MARKERS
 from ..errors import InputError
 from .atomic import atomic_write_json
@@ -22,9 +22,10 @@ __all__ = ["FORMAT", "read_drawing", "drawing_from_dict", "drawing_to_dict", "wr
            "allow_outside_images", "images_outside", "ALLOW_OUTSIDE_IMAGES"]
 
 FORMAT = "celproxy.drawing"
-VERSIONS = (1,)
+VERSIONS = (1, 2)  # 2: frames[i].suggested (markers suggested by `celproxy propagate`, not yet confirmed)
 _TOP = {"format", "version", "image_size", "fps", "markers", "frames"}
 _FRAME = {"image", "points", "boxes", "segmentation"}
+_FRAME_V2 = _FRAME | {"suggested"}
 
 
 #: Whether drawings may name images outside their own folder tree (absolute paths, ``../``): off unless
@@ -74,6 +75,7 @@ def _image_path(val: str, base: Path | None, *, source: str, frame: int, field: 
 
 def drawing_from_dict(doc: Any, *, source: str = "<drawing>", base: Path | None = None) -> DrawnSequence:
     check_header(doc, FORMAT, VERSIONS, source)
+    frame_fields = _FRAME_V2 if doc.get("version") == 2 else _FRAME
     unknown = set(doc) - _TOP
     if unknown:
         raise InputError(f"unknown field(s) {', '.join(sorted(unknown))}; expected {', '.join(sorted(_TOP))}", source=source, field=sorted(unknown)[0])
@@ -96,6 +98,7 @@ def drawing_from_dict(doc: Any, *, source: str = "<drawing>", base: Path | None 
     col = {n: i for i, n in enumerate(names)}
     F, M = len(frames), len(names)
     pts = np.full((F, M, 2), np.nan)
+    sug = (np.full((F, M, 2), np.nan), np.zeros((F, M), np.int8), np.zeros((F, M)))
     images: list[str | None] = []
     segs: list[str | None] = []
     boxes: dict[str, np.ndarray] = {}
@@ -103,9 +106,11 @@ def drawing_from_dict(doc: Any, *, source: str = "<drawing>", base: Path | None 
     for i, fr in enumerate(frames):
         if not isinstance(fr, dict):
             raise InputError("expected an object with 'points'", source=source, frame=i, field="frames")
-        extra = set(fr) - _FRAME
+        extra = set(fr) - frame_fields
         if extra:
-            raise InputError(f"unknown field(s) {', '.join(sorted(extra))}; expected {', '.join(sorted(_FRAME))}", source=source, frame=i, field=sorted(extra)[0])
+            hint = " ('suggested' needs version 2)" if "suggested" in extra else ""
+            raise InputError(f"unknown field(s) {', '.join(sorted(extra))}; expected {', '.join(sorted(frame_fields))}{hint}",
+                             source=source, frame=i, field=sorted(extra)[0])
         for key, out in (("image", images), ("segmentation", segs)):
             val = fr.get(key)
             if val is None:
@@ -143,7 +148,40 @@ def drawing_from_dict(doc: Any, *, source: str = "<drawing>", base: Path | None 
             arr = boxes.setdefault(limb, np.full((F, 4, 2), np.nan))
             for q, c in enumerate(quad):
                 arr[i, q] = as_point(c, source=source, frame=i, field=f"boxes.{limb}[{q}]")
-    return DrawnSequence(tuple(names), pts, (w, h), fps, tuple(images), boxes, tuple(segs))
+        _read_suggested(fr.get("suggested"), i, col, names, sug, margin, (w, h), source)
+    suggested = Suggestions(*sug) if sug[1].any() else None
+    return DrawnSequence(tuple(names), pts, (w, h), fps, tuple(images), boxes, tuple(segs), suggested)
+
+
+def _read_suggested(val, i: int, col: dict, names, sug, margin: float, size, source: str) -> None:
+    """frames[i].suggested into ``sug`` = (points (F, M, 2), source (F, M), confidence (F, M))."""
+    if val is None:
+        return
+    if not isinstance(val, dict):
+        raise InputError("expected an object {marker: {at, source, confidence}}", source=source, frame=i, field="suggested")
+    w, h = size
+    for name, s in val.items():
+        field = f"suggested.{name}"
+        if name not in col:
+            raise InputError(f"marker {name!r} is not in the file's 'markers' list ({', '.join(names)})",
+                             source=source, frame=i, field=field)
+        if s is None:
+            continue
+        if not isinstance(s, dict) or set(s) - {"at", "source", "confidence"} or "at" not in s or "source" not in s:
+            raise InputError('expected {"at": [x, y], "source": ..., "confidence": 0 to 1}', source=source, frame=i, field=field)
+        x, y = as_point(s["at"], source=source, frame=i, field=f"{field}.at")
+        if not (-margin <= x <= w + margin and -margin <= y <= h + margin):
+            raise InputError(f"point ({x:g}, {y:g}) lies far outside the {w}x{h} image", source=source, frame=i, field=f"{field}.at")
+        if s["source"] not in SUGGESTION_SOURCES[1:]:
+            raise InputError(f"unknown source {s['source']!r}; expected one of {', '.join(SUGGESTION_SOURCES[1:])}",
+                             source=source, frame=i, field=f"{field}.source")
+        c = s.get("confidence", 0.0)
+        if isinstance(c, bool) or not isinstance(c, (int, float)) or not 0.0 <= c <= 1.0:
+            raise InputError(f"expected a number from 0 to 1, found {c!r}", source=source, frame=i, field=f"{field}.confidence")
+        k = col[name]
+        sug[0][i, k] = (x, y)
+        sug[1][i, k] = SUGGESTION_SOURCES.index(s["source"])
+        sug[2][i, k] = float(c)
 
 
 def _rel(path: str | None, base: Path) -> str | None:
@@ -175,10 +213,17 @@ def drawing_to_dict(seq: DrawnSequence, base: Path | None = None) -> dict:
              for limb, arr in seq.boxes.items() if not np.isnan(arr[i]).any()}
         if b:
             fr["boxes"] = b
+        sug = seq.suggested
+        if sug is not None and sug.present[i].any():
+            fr["suggested"] = {
+                m: {"at": [round(float(v), 3) for v in sug.points[i, k]], "source": SUGGESTION_SOURCES[sug.source[i, k]],
+                    "confidence": round(float(sug.confidence[i, k]), 3)}
+                for k, m in enumerate(seq.markers) if sug.present[i, k]
+            }
         frames.append(fr)
     return {
         "format": FORMAT,
-        "version": 1,
+        "version": 1 if seq.suggested is None else 2,
         "image_size": list(seq.image_size),
         "fps": seq.fps,
         "markers": list(seq.markers),
