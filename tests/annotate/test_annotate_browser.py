@@ -160,3 +160,35 @@ def test_images_outside_the_folder_show_in_the_page(browser_tools, outside_drawi
     assert not second["ready"] and second["failed"] == "it is a link", out
     # the refused image is not a console error: the page says it in the canvas instead
     assert out["console"] == [], out
+
+
+def test_keyframes_clicked_then_suggested_and_a_frame_accepted(browser_tools, sample_dir, tmp_path):
+    """The sample with every 4th frame annotated except frame 44: the page places frame 44's 21 markers
+    by clicking, suggests (G), and accepts frame 2 (Enter); the saved drawing holds frame 44 as clicked,
+    frame 2's accepted markers as confirmed and frame 3's as suggestions (issue 17)."""
+    work = tmp_path / "served"
+    shutil.copytree(sample_dir, work)
+    doc = json.loads((work / "drawing.json").read_text())
+    truth = {m: p for m, p in doc["frames"][44]["points"].items() if p is not None}
+    for i, fr in enumerate(doc["frames"]):
+        if i % 4 or i == 44:
+            fr["points"] = {}
+    (work / "drawing.json").write_text(json.dumps(doc))
+    args = json.dumps({"frame": 44, "accept": 2, "points": truth})
+    with serve(["annotate", str(work / "drawing.json"), "--prior", str(work / "prior_walk_06_01.bvh")], tmp_path) as url:
+        res = subprocess.run([shutil.which("node"), str(ROOT / "tests" / "browser" / "suggest_e2e.mjs"), url, args],
+                             capture_output=True, text=True, timeout=180, cwd=ROOT)
+    assert res.stdout.strip(), res.stderr
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert out.get("error") is None and out["console"] == [], out
+    saved = json.loads((work / "drawing.json").read_text())
+    assert saved["version"] == 2
+    f44 = saved["frames"][44]["points"]
+    assert set(f44) == set(truth)
+    for m, p in out["clicked"].items():
+        assert f44[m] == pytest.approx(p, abs=0.6), m  # where it was clicked (screen pixels → image)
+    f2, f3 = saved["frames"][2], saved["frames"][3]
+    assert len(f2["points"]) == 21 and not f2.get("suggested")
+    assert not f3["points"] and len(f3["suggested"]) == 21
+    assert all(s["source"] in ("prior", "tracked", "interpolated") for s in f3["suggested"].values())
+    assert set(out["status"]) == {"suggested"}  # frame 3 in the page

@@ -460,3 +460,57 @@ def test_images_outside_the_folder_are_served_when_the_drawing_lists_them(outsid
     assert c.get("/outside", params={"path": second}).status_code == 404
     assert c.get("/outside", params={"path": "../../etc/passwd"}).status_code == 403
     assert c.get("/outside", params={"path": str(sample_dir / "drawing.json")}).status_code == 403
+
+
+# ------------------------------------------------------------------------------ suggestions (issue 17)
+
+def _keep_every(work: Path, step: int) -> dict:
+    doc = json.loads((work / "drawing.json").read_text())
+    for i, fr in enumerate(doc["frames"]):
+        if i % step and i != len(doc["frames"]) - 1:
+            fr["points"] = {}
+    (work / "drawing.json").write_text(json.dumps(doc))
+    return doc
+
+
+def test_propagate_then_accept_a_frame_and_by_confidence(sample):
+    """POST /api/propagate fills every missing marker as suggested (saved, version 2); accepting frame 1
+    confirms its markers; accepting by confidence takes only the sure ones; edits keep suggestions."""
+    _keep_every(sample, 4)
+    with client_for(sample) as c:
+        r = c.post("/api/propagate", content=json.dumps({"keyframes": None}), headers=JSON)
+        assert r.status_code == 200, r.text
+        doc = r.json()
+        assert doc["version"] == 2 and len(doc["frames"][1]["suggested"]) == 21 and not doc["frames"][1]["points"]
+        on_disk = json.loads((sample / "drawing.json").read_text())
+        assert on_disk["frames"][2]["suggested"] == doc["frames"][2]["suggested"]
+        r = c.post("/api/accept", content=json.dumps({"frames": [1]}), headers=JSON)
+        assert r.status_code == 200 and list(r.json()["frames"]) == ["1"]
+        fr1 = json.loads((sample / "drawing.json").read_text())["frames"][1]
+        assert len(fr1["points"]) == 21 and "suggested" not in fr1
+        # an edit of frame 2's points keeps its other suggestions
+        assert put_frames(c, {"2": {"points": {"pelvis": [100.0, 200.0]}}}).status_code == 200
+        fr2 = json.loads((sample / "drawing.json").read_text())["frames"][2]
+        assert fr2["points"] == {"pelvis": [100.0, 200.0]} and len(fr2["suggested"]) == 21
+        conf = [s["confidence"] for f in json.loads((sample / "drawing.json").read_text())["frames"]
+                for s in (f.get("suggested") or {}).values()]
+        cut = sorted(conf)[len(conf) // 2]
+        r = c.post("/api/accept", content=json.dumps({"min_confidence": cut}), headers=JSON)
+        after = json.loads((sample / "drawing.json").read_text())["frames"]
+        left = [s["confidence"] for f in after for s in (f.get("suggested") or {}).values()]
+        assert left and max(left) < cut and len(left) < len(conf)
+        assert after[2]["points"]["pelvis"] == [100.0, 200.0]  # a confirmed point is never replaced
+        bad = c.post("/api/accept", content=json.dumps({"min_confidence": 3}), headers=JSON)
+        assert bad.status_code == 422 and bad.json()["field"] == "min_confidence"
+
+
+def test_propagate_refuses_a_drawing_with_one_keyframe(sample):
+    doc = json.loads((sample / "drawing.json").read_text())
+    for fr in doc["frames"][1:]:
+        fr["points"] = {}
+    (sample / "drawing.json").write_text(json.dumps(doc))
+    before = (sample / "drawing.json").read_bytes()
+    with client_for(sample) as c:
+        r = c.post("/api/propagate", content=json.dumps({}), headers=JSON)
+    assert r.status_code == 422 and "at least two keyframes" in r.json()["error"]
+    assert (sample / "drawing.json").read_bytes() == before

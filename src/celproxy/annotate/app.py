@@ -9,13 +9,18 @@ GET  /files/PATH      a file inside the served folder (frame images, ``celproxy-
 GET  /outside?path=P  an image or segmentation the drawing lists outside the served folder (allow-listed
                       at start-up; ``session.outside`` says which, and why any is refused)
 GET  /api/session     what is open: drawing, prior, output folder, limbs, keys of the format
-GET  /api/drawing     the drawing document (``celproxy.drawing`` v1)
+GET  /api/drawing     the drawing document (``celproxy.drawing`` v1, or v2 with suggestions)
 PUT  /api/frames      ``{"frames": {"<i>": {"points", "boxes"}}, "overwrite": false}``: replace frames,
                       validate, save; 409 ``{"conflict": true, "reason"}`` when another program changed,
                       corrupted or deleted the file since it was loaded (``overwrite: true`` writes anyway)
 POST /api/drawing/reload  read the file again; returns the document (422 when it is not a valid drawing)
 POST /api/interpolate ``{"start", "end"}``: fill markers not annotated between frames where set
 POST /api/scan/<i>    the limb quadrilaterals scanned from frame i's image (not saved)
+POST /api/propagate   ``{"keyframes": [i, ...] | null}``: suggest every missing marker from the keyframes
+                      (``celproxy propagate`` with the server's prior; default keyframes: the frames with
+                      every marker), saved as ``suggested``; returns the document
+POST /api/accept      ``{"frames": [i, ...]}`` or ``{"min_confidence": c}``: the suggestions confirmed
+                      (moved into ``points``); returns the changed frames
 GET  /api/prior       the prior's markers for the artist's view (``available: false`` and a hint without it)
 GET  /api/view        the stored view ``{azimuth, elevation, source}`` or ``{"view": null}``
 PUT  /api/view        store the view (the sidecar ``<drawing>.view.json``); DELETE removes it
@@ -267,6 +272,34 @@ def create_app(root: Path, drawing_path: Path, prior: Path | None = None, *, fps
     async def get_solve(request: Request):
         return JSONResponse(job.status())
 
+    def _clip():
+        from ..io.mocap import read_clip
+
+        with cache_lock:
+            if "clip" not in cache:
+                cache["clip"] = read_clip(prior)
+            return cache["clip"]
+
+    async def post_propagate(request: Request):
+        body = await _json(request)
+        keys = body.get("keyframes") if isinstance(body, dict) else None
+        if keys is not None and not (isinstance(keys, list) and all(isinstance(k, int) for k in keys)):
+            raise InputError("expected a list of frame numbers or null", source=store.source, field="keyframes")
+        if not store.exists:
+            store.save()
+        doc = await _threaded(lambda: store.propagate(None if prior is None else _clip(), keys))
+        return JSONResponse(doc, headers={"Cache-Control": "no-store"})
+
+    async def post_accept(request: Request):
+        body = await _json(request)
+        if not isinstance(body, dict) or ("frames" not in body and "min_confidence" not in body):
+            raise InputError('expected {"frames": [i, ...]} or {"min_confidence": c}', source=store.source, field="frames")
+        frames = body.get("frames")
+        if frames is not None and not isinstance(frames, list):
+            raise InputError("expected a list of frame numbers", source=store.source, field="frames")
+        changed = await _threaded(store.accept, frames, body.get("min_confidence"))
+        return JSONResponse({"frames": {str(i): f for i, f in changed.items()}})
+
     async def get_review(request: Request):
         try:
             return JSONResponse({"solved": True, **await _threaded(review_payload, out_dir, store.document())})
@@ -283,6 +316,8 @@ def create_app(root: Path, drawing_path: Path, prior: Path | None = None, *, fps
         Route("/api/drawing/reload", handle(reload_drawing), methods=["POST"]),
         Route("/api/interpolate", handle(interpolate), methods=["POST"]),
         Route("/api/scan/{index:int}", handle(scan), methods=["POST"]),
+        Route("/api/propagate", handle(post_propagate), methods=["POST"]),
+        Route("/api/accept", handle(post_accept), methods=["POST"]),
         Route("/api/prior", handle(get_prior)),
         Route("/api/view", handle(get_view), methods=["GET"]),
         Route("/api/view", handle(put_view), methods=["PUT"]),

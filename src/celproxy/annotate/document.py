@@ -17,10 +17,12 @@ import threading
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..core.markers import MARKERS
 from ..errors import InputError
 from ..io.atomic import atomic_write_json
-from ..io.drawing_json import FORMAT, drawing_from_dict
+from ..io.drawing_json import FORMAT, drawing_from_dict, drawing_to_dict
 from ..io.jsonfile import load_json
 
 __all__ = ["IMAGE_SUFFIXES", "DrawingStore", "DiskConflict", "frame_images", "new_document", "interpolate_gaps", "parse_markers",
@@ -293,6 +295,63 @@ class DrawingStore:
                 raise InputError(f"expected two frames 0 <= start < end <= {n - 1}, got {start!r}..{end!r}",
                                  source=self.source, field="frames")
             changed = interpolate_gaps(doc["frames"], doc["markers"], start, end)
+            if changed:
+                self._commit(doc)
+            return {i: copy.deepcopy(doc["frames"][i]) for i in changed}
+
+    def propagate(self, clip, keyframes: list[int] | None = None) -> dict:
+        """Suggest the markers the drawing lacks from its keyframes (``celproxy propagate``, with the
+        server's prior ``clip``; interpolation only without one) and write them as ``suggested``
+        (version 2). Returns the document. Raises InputError as the command does."""
+        from ..commands.propagate import keyframes_of, propagate_sequence
+
+        with self._lock:
+            doc = copy.deepcopy(self._doc)
+            seq = self.validate(doc).confirmed_only()
+            given = None if keyframes is None else np.array(sorted({int(k) for k in keyframes}), int)
+            if given is not None and ((given < 0) | (given >= seq.n_frames)).any():
+                raise InputError(f"keyframes must be frames 0..{seq.n_frames - 1}", source=self.source, field="keyframes")
+            keys = keyframes_of(seq, given, self.source)
+            out, _ = propagate_sequence(seq, keys, clip=clip, method="prior+tracking" if clip is not None else "interpolation",
+                                        source=self.source)
+            new = drawing_to_dict(out, self.path.parent.absolute())
+            doc["version"] = new["version"]
+            for fr, nf in zip(doc["frames"], new["frames"]):
+                fr.pop("suggested", None)
+                if "suggested" in nf:
+                    fr["suggested"] = nf["suggested"]
+            self._commit(doc)
+            return copy.deepcopy(doc)
+
+    def accept(self, frames: list[int] | None = None, min_confidence: float | None = None) -> dict:
+        """Confirm suggestions: every one of ``frames``, or every one at least ``min_confidence`` sure.
+        Confirmed markers move into ``points`` (a marker the frame already has keeps its point). Returns
+        the changed frames."""
+        with self._lock:
+            doc = copy.deepcopy(self._doc)
+            n = len(doc["frames"])
+            if frames is not None:
+                bad = [i for i in frames if not (isinstance(i, int) and 0 <= i < n)]
+                if bad:
+                    raise InputError(f"no frame {bad[0]!r}; the sequence has {n} frames", source=self.source, field="frames")
+            if min_confidence is not None and not (isinstance(min_confidence, (int, float)) and 0 <= min_confidence <= 1):
+                raise InputError("expected a number from 0 to 1", source=self.source, field="min_confidence")
+            changed = []
+            for i in (range(n) if frames is None else frames):
+                fr = doc["frames"][i]
+                sug = fr.get("suggested") or {}
+                take = {m: s for m, s in sug.items()
+                        if s is not None and (min_confidence is None or s.get("confidence", 0.0) >= min_confidence)}
+                if not take:
+                    continue
+                pts = fr.setdefault("points", {})
+                for m, s in take.items():
+                    if pts.get(m) is None:
+                        pts[m] = [round(float(v), DECIMALS) for v in s["at"]]
+                    del sug[m]
+                if not sug:
+                    fr.pop("suggested", None)
+                changed.append(i)
             if changed:
                 self._commit(doc)
             return {i: copy.deepcopy(doc["frames"][i]) for i in changed}

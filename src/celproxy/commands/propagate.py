@@ -23,7 +23,7 @@ from ..io.drawing_json import check_drawing_output, drawing_files, read_drawing,
 from ..prior.suggest import METHODS, MarkerSuggestions, suggest_markers
 from .options import parse_weights
 
-__all__ = ["PropagateRun", "run_propagate", "parse_keyframes", "keyframes_of"]
+__all__ = ["PropagateRun", "run_propagate", "propagate_sequence", "parse_keyframes", "keyframes_of", "gray_image"]
 
 
 class PropagateRun(NamedTuple):
@@ -74,13 +74,48 @@ def keyframes_of(drawing: DrawnSequence, given: np.ndarray | None, source: str) 
     return keys
 
 
+def gray_image(path: str | None, source: str, frame: int):
+    """A frame's image as (H, W) uint8 gray levels for the tracker (alpha ignored), or None without one."""
+    from ..io.images import read_image
+
+    if path is None:
+        return None
+    a = read_image(path, source=source, frame=frame)
+    if a.ndim == 3:
+        a = a[..., :3].astype(float) @ np.array([0.299, 0.587, 0.114])
+    return np.clip(a, 0, 255).astype(np.uint8)
+
+
+def propagate_sequence(seq: DrawnSequence, keys: np.ndarray, *, clip=None, method: str = METHODS[-1], view=None,
+                       focal: float | None = None, settings=None, source: str = "<drawing>") -> tuple[DrawnSequence, tuple]:
+    """``seq``'s confirmed points with suggestions for every marker it lacks (see the module docstring).
+
+    keys : (K,) keyframes (:func:`keyframes_of`); clip : the prior (a MocapClip), needed unless the method
+    is interpolation. Returns (the sequence, the fit's notes).
+    """
+    from ..config import SETTINGS
+    from ..pipeline import fit_keyframes
+
+    settings = settings or SETTINGS
+    confirmed = seq.confirmed_only()
+    is_key = np.zeros(seq.n_frames, bool)
+    is_key[keys] = True
+    drawn = np.where(is_key[:, None, None], confirmed.points, np.nan)
+    prior_px, notes = None, ()
+    if method != "interpolation":
+        fit = fit_keyframes(confirmed, keys, clip.markers(), clip.profile.markers, clip.motion.fps,
+                            view=view, focal=focal, settings=settings)
+        prior_px, notes = fit.prior_px, fit.alignment.notes
+    sug = suggest_markers(drawn, is_key, prior_px=prior_px, image=lambda f: gray_image(seq.images[f], source, f),
+                          image_size=seq.image_size, method=method, settings=settings.suggest)
+    return _with_suggestions(confirmed, sug), tuple(notes)
+
+
 def run_propagate(drawing_path: Path, output: Path, *, prior_path: Path | None = None, keyframes: str | None = None,
                   method: str = METHODS[-1], view=None, focal: float | None = None, markers_map: Path | None = None,
                   weights=None, force: bool = False) -> PropagateRun:
     """``celproxy propagate``: see the module docstring. Writes nothing when it fails."""
-    from ..io.images import read_image
     from ..io.mocap import read_clip
-    from ..pipeline import fit_keyframes
     from .find_prior import choose_prior
 
     if method not in METHODS:
@@ -91,36 +126,18 @@ def run_propagate(drawing_path: Path, output: Path, *, prior_path: Path | None =
     settings = parse_weights(weights)
     seq = read_drawing(drawing_path)
     check_drawing_output(output, inputs=[*drawing_files(drawing_path, seq), prior_path, markers_map], force=force)
-    confirmed = seq.confirmed_only()
-    keys = keyframes_of(confirmed, parse_keyframes(keyframes, seq.n_frames), str(drawing_path))
-    is_key = np.zeros(seq.n_frames, bool)
-    is_key[keys] = True
-    drawn = np.where(is_key[:, None, None], confirmed.points, np.nan)
-    prior_px, notes, prior_name = None, (), None
+    keys = keyframes_of(seq.confirmed_only(), parse_keyframes(keyframes, seq.n_frames), str(drawing_path))
+    clip = None
     if method != "interpolation":
         if Path(prior_path).is_dir():
-            prior_path, _, _ = choose_prior(drawing_path, prior_path, drawing=_keys_only(confirmed, keys))
+            prior_path, _, _ = choose_prior(drawing_path, prior_path, drawing=_keys_only(seq.confirmed_only(), keys))
         clip = read_clip(prior_path, markers_map=markers_map)
-        fit = fit_keyframes(confirmed, keys, clip.markers(), clip.profile.markers, clip.motion.fps,
-                            view=view, focal=focal, settings=settings)
-        prior_px, notes, prior_name = fit.prior_px, fit.alignment.notes, clip.name
-
-    def image(f: int):
-        p = seq.images[f]
-        if p is None:
-            return None
-        a = read_image(p, source=str(drawing_path), frame=f)
-        if a.ndim == 3:  # luminance, as the tracker works on gray levels (alpha ignored)
-            a = a[..., :3].astype(float) @ np.array([0.299, 0.587, 0.114])
-        return np.clip(a, 0, 255).astype(np.uint8)
-
-    sug = suggest_markers(drawn, is_key, prior_px=prior_px, image=image, image_size=seq.image_size, method=method,
-                          settings=settings.suggest)
-    out = _with_suggestions(confirmed, sug)
+    out, notes = propagate_sequence(seq, keys, clip=clip, method=method, view=view, focal=focal, settings=settings,
+                                    source=str(drawing_path))
     write_drawing(out, output)
     counts = {name: int((out.suggested.source == code).sum()) if out.suggested is not None else 0
               for code, name in enumerate(SUGGESTION_SOURCES) if code}
-    return PropagateRun(out, keys, method, counts, prior_name, tuple(notes))
+    return PropagateRun(out, keys, method, counts, None if clip is None else clip.name, notes)
 
 
 def _keys_only(seq: DrawnSequence, keys: np.ndarray) -> DrawnSequence:

@@ -8,6 +8,9 @@ export const KEYS = [
   ['Delete', 'clear the current marker (not annotated) / delete the selected box', 'clear'],
   ['C', 'copy the previous frame\'s markers into this frame', 'copyPrev'],
   ['I', 'interpolate markers between annotated frames (in the range shown)', 'interpolate'],
+  ['G', 'suggest every missing marker from the fully annotated frames (prior + tracking)', 'suggest'],
+  ['Enter', 'accept this frame\'s suggested markers', 'acceptFrame'],
+  ['L', 'go to the suggested marker the propagation is least sure of', 'leastSure'],
   ['Ctrl+Z', 'undo', 'undo'],
   ['Ctrl+Shift+Z or Ctrl+Y', 'redo', 'redo'],
   ['M / B', 'edit markers / limb boxes', 'toggleMode'],
@@ -31,6 +34,9 @@ export function actionFor(e) {
     case 'Delete': case 'Backspace': return 'clear';
     case 'c': case 'C': return 'copyPrev';
     case 'i': case 'I': return 'interpolate';
+    case 'g': case 'G': return 'suggest';
+    case 'Enter': return 'acceptFrame';
+    case 'l': case 'L': return 'leastSure';
     case 'm': case 'M': return 'markersMode';
     case 'b': case 'B': return 'boxesMode';
     case 's': case 'S': return 'scan';

@@ -106,6 +106,24 @@ async function main() {
         say(changed.length ? `Interpolated ${changed.length} frames between ${start} and ${end}.` : 'Nothing to interpolate: no marker is missing between two frames where it is set.');
       } catch (err) { say(err.message, true); }
     },
+    suggest: async () => {
+      await queue.running;  // the server suggests from what is saved
+      say('Suggesting markers from the keyframes…');
+      try {
+        const doc = await request('POST', '/api/propagate', { keyframes: null });
+        state.doc.version = doc.version;
+        state.takeFrames(Object.fromEntries(doc.frames.map((f, i) => [i, f])));
+        const n = doc.frames.reduce((a, f) => a + Object.keys(f.suggested || {}).length, 0);
+        say(`Suggested ${n} markers; accept a frame with Enter, or the sure ones with "Accept ≥".`);
+      } catch (err) { say(err.message, true); }
+    },
+    acceptFrame: () => accept({ frames: [state.frame] }, `frame ${state.frame}`),
+    acceptSure: () => accept({ min_confidence: Number($('accept-min').value) }, `suggestions ≥ ${$('accept-min').value}`),
+    leastSure: () => {
+      const at = state.leastSure();
+      if (!at) return say('No suggested marker left.');
+      state.setFrame(at[0]); state.setMarker(at[1]);
+    },
     undo: () => { const l = state.undo(); say(l ? `Undone: ${l}` : 'Nothing to undo.'); },
     redo: () => { const l = state.redo(); say(l ? `Redone: ${l}` : 'Nothing to redo.'); },
     markersMode: () => setMode('markers'),
@@ -127,6 +145,18 @@ async function main() {
     fit: () => stage.fit(),
     help: () => $('help').showModal(),
   };
+  async function accept(body, what) {
+    await queue.running;
+    try {
+      const res = await request('POST', '/api/accept', body);
+      const changed = Object.keys(res.frames).map(Number);
+      const before = changed.map((i) => [i, editable(state.doc.frames[i])]);
+      state.takeFrames(res.frames);
+      state.record(`accept ${what}`, before, changed.map((i) => [i, editable(res.frames[i])]));
+      say(changed.length ? `Accepted the suggestions of ${changed.length} frame(s).` : 'Nothing to accept.');
+      document.body.dataset.accepted = String(Number(document.body.dataset.accepted || 0) + 1);
+    } catch (err) { say(err.message, true); }
+  }
   function setMode(mode) {
     document.querySelector(`input[name=mode][value=${mode}]`).checked = true;
     state.setMode(mode);
@@ -140,6 +170,7 @@ async function main() {
     act[a]();
   });
   const click = (id, a) => $(id).addEventListener('click', () => act[a]());
+  click('suggest', 'suggest'); click('accept-frame', 'acceptFrame'); click('accept-sure', 'acceptSure'); click('least-sure', 'leastSure');
   click('copy-prev', 'copyPrev'); click('hide-marker', 'hide'); click('interpolate', 'interpolate');
   click('scan-boxes', 'scan'); click('fit', 'fit'); click('help-button', 'help'); click('delete-box', 'clear');
   click('prev-frame', 'prevFrame'); click('next-frame', 'nextFrame');

@@ -28,7 +28,7 @@ export class MarkerList {
       li.dataset.index = k; li.dataset.marker = m; li.dataset.status = st.status(f, m);
       li.style.setProperty('--c', markerColor(m));
       if (k === st.marker) li.className = 'current';
-      const tip = { set: 'set', hidden: 'not visible', todo: 'not annotated yet' }[li.dataset.status];
+      const tip = { set: 'set', hidden: 'not visible', todo: 'not annotated yet', suggested: 'suggested, not confirmed (Enter accepts the frame)' }[li.dataset.status];
       li.title = `${m}: ${tip}`;
       li.innerHTML = '<span class="dot"></span><span></span>';
       li.lastChild.textContent = m;

@@ -235,6 +235,14 @@ export class Stage {
       ctx.lineWidth = 1;
       ctx.beginPath(); ctx.arc(x, y, DOT_PX, 0, 2 * Math.PI); ctx.fill(); ctx.stroke();
     }
+    // suggested markers, not confirmed: hollow rings, red (unsure) to green (sure)
+    const sug = st.suggested();
+    ctx.lineWidth = 2.5;
+    for (const [m, s] of Object.entries(sug)) {
+      const [x, y] = this.toScreen(s.at);
+      ctx.strokeStyle = `hsl(${Math.round(120 * s.confidence)}, 85%, 42%)`;
+      ctx.beginPath(); ctx.arc(x, y, DOT_PX + 1, 0, 2 * Math.PI); ctx.stroke();
+    }
     const cur = st.currentMarker;
     const label = (m, p) => {
       const [x, y] = this.toScreen(p);
@@ -242,6 +250,7 @@ export class Stage {
       ctx.lineWidth = 3; ctx.strokeStyle = 'rgba(0,0,0,.75)'; ctx.strokeText(m, x + 8, y - 8);
       ctx.fillStyle = '#fff'; ctx.fillText(m, x + 8, y - 8);
     };
+    if (st.mode === 'markers' && !pts[cur] && sug[cur]) label(`${cur} (suggested, ${Math.round(100 * sug[cur].confidence)}% sure)`, sug[cur].at);
     if (st.mode === 'markers' && pts[cur]) {
       const [x, y] = this.toScreen(pts[cur]);
       ctx.strokeStyle = '#fff'; ctx.lineWidth = 2;

@@ -31,6 +31,32 @@ export class State extends EventTarget {
   get currentLimb() { return this.session.limbs[this.limb]; }
   points(i = this.frame) { return this.doc.frames[i].points || (this.doc.frames[i].points = {}); }
   boxes(i = this.frame) { return this.doc.frames[i].boxes || {}; }
+  // markers suggested (celproxy propagate) and not confirmed: {marker: {at, source, confidence}}
+  suggested(i = this.frame) {
+    const s = this.doc.frames[i].suggested || {}, p = this.points(i);
+    return Object.fromEntries(Object.entries(s).filter(([m, v]) => v && !(m in p)));
+  }
+
+  // Take the server's frames (after propagate / accept), suggestions included.
+  takeFrames(frames) {
+    for (const [i, fr] of Object.entries(frames)) {
+      const f = this.doc.frames[Number(i)];
+      f.points = clone(fr.points || {});
+      if (fr.suggested) f.suggested = clone(fr.suggested); else delete f.suggested;
+    }
+    this.emit('points');
+  }
+
+  // The suggestion the propagation is least sure of: [frame, marker index] or null.
+  leastSure() {
+    let best = null;
+    for (let i = 0; i < this.nFrames; i++) {
+      for (const [m, s] of Object.entries(this.suggested(i))) {
+        if (!best || s.confidence < best[2]) best = [i, this.markers.indexOf(m), s.confidence];
+      }
+    }
+    return best && [best[0], best[1]];
+  }
 
   emit(what) { this.dispatchEvent(new CustomEvent('change', { detail: what })); }
 
@@ -44,11 +70,11 @@ export class State extends EventTarget {
 
   status(i, m) {
     const p = this.points(i);
-    if (!(m in p)) return 'todo';
+    if (!(m in p)) return m in this.suggested(i) ? 'suggested' : 'todo';
     return p[m] === null ? 'hidden' : 'set';
   }
 
-  decided(i) { return this.markers.filter((m) => this.status(i, m) !== 'todo').length; }
+  decided(i) { return this.markers.filter((m) => ['set', 'hidden'].includes(this.status(i, m))).length; }
 
   // Change frames `indices` with `mutate(state)`; recorded for undo, saved at once.
   edit(indices, mutate, label = 'edit') {
@@ -97,7 +123,7 @@ export class State extends EventTarget {
     const M = this.markers.length;
     for (let s = 1; s <= M; s++) {
       const k = (this.marker + s) % M;
-      if (this.status(this.frame, this.markers[k]) === 'todo') return k;
+      if (!['set', 'hidden'].includes(this.status(this.frame, this.markers[k]))) return k;
     }
     return (this.marker + 1) % M;
   }
