@@ -153,12 +153,16 @@ def measure(S: Settings, data: Path, say: Callable[[str], None]) -> dict:
                                workers=S.workers, say=say) for mode in S.matrix_modes}
     say(f"evaluate: prior x truth matrix done in {time.perf_counter() - t_mat:.0f} s")
     speed = run_speed(S.speed_sizes, data, S.baseline_frames, progress=say)
+    from .effort import run_effort
+
+    say("evaluate: annotation effort (markers suggested from keyframes)")
+    effort = run_effort(data, held_out=not S.quick)
     depth = {(c.view, c.prior): results[c] for c in depth_cases if c in results}
     sweeps: dict = {}
     for c in sweep_cases:
         sweeps.setdefault(c.group, []).append((c.setting, results[c]))
     return {"depth": depth, "sweeps": sweeps, "drawn": drawn, "speed": speed, "accuracy_seconds": t_acc,
-            "matrix": matrix}
+            "matrix": matrix, "effort": effort}
 
 
 def write_report(out_dir: Path, S: Settings, measured: dict, t_start: float, say: Callable[[str], None]) -> dict:
@@ -168,7 +172,7 @@ def write_report(out_dir: Path, S: Settings, measured: dict, t_start: float, say
     elapsed = time.perf_counter() - t_start
     command = "celproxy evaluate -o docs" + (" --quick" if S.quick else "")
     md, figs, summary = build_report(S, measured["depth"], measured["sweeps"], measured["drawn"], measured["speed"],
-                                     elapsed, command, matrix=measured.get("matrix"))
+                                     elapsed, command, matrix=measured.get("matrix"), effort=measured.get("effort"))
     written = _write(out_dir, md, figs)
     summary["markdown"] = str(out_dir / "evaluation.md")
     summary["figures"] = [str(p) for p in written]

@@ -648,6 +648,56 @@ def _brief(S: Settings, summary: dict) -> list[str]:
     return L + [""] if len(L) > 2 else []
 
 
+def _effort_section(effort: dict | None, summary: dict) -> list[str]:
+    """8. Annotation effort: markers suggested from keyframes (issue 17), against interpolation."""
+    from ..prior.suggest import METHODS
+    from .effort import pooled
+
+    if not effort:
+        return []
+    L = ["## 8. Annotation effort: markers suggested from keyframes", "",
+         "`celproxy propagate` (and the *Suggest* key of `celproxy annotate`): the prior fitted to the keyframes only, "
+         "placed on the other frames and displaced onto the keyframes (*prior*), then refined by Lucas–Kanade tracking "
+         "in the images (*prior+tracking*, the default), beside linear *interpolation* between the keyframes, measured "
+         "in the same run (`celproxy.evaluate.effort`, also `python benchmarks/bench_propagate.py`). Synthetic line art: "
+         "48 frames, 512×384, marker noise 1 px, side (90°, 0°) and three-quarter (45°, 10°) views; the share of the "
+         "suggested markers within 4 px of the noise-free truth; *clicks* = the suggestions farther than that, which a "
+         "user would move. The tracking gates (`SuggestSettings`) were set on the first three clips; the *held-out* "
+         "clips were not looked at while setting them.", ""]
+    for key, title in (("synthetic", "Clips the gates were set on"), ("held_out", "Held-out clips")):
+        rows = effort.get(key)
+        if rows is None:
+            continue
+        if "error" in rows:
+            L += [f"{title}: failed: {rows['error']}", ""]
+            continue
+        L += [f"**{title}**", ""]
+        L += table(["drawn", "prior", "view", "keyframe every", *METHODS],
+                   [[dc, pc, f"{v[0]:.0f}°, {v[1]:.0f}°", str(step), *(f"{100 * r[m][0]:.1f} %" for m in METHODS)]
+                    for (dc, pc, v, step), r in rows.items()])
+        pool = pooled(rows)
+        L += table(["keyframe every", *(f"{m} (clicks)" for m in METHODS), "prior+tracking − interpolation"],
+                   [[str(step), *(f"{100 * r[m][0]:.1f} % ({r[m][1]} of {r[m][2]})" for m in METHODS),
+                     f"{100 * (r['prior+tracking'][0] - r['interpolation'][0]):+.1f} points"] for step, r in pool.items()])
+        summary.setdefault("effort", {})[key] = {step: {m: r[m][0] for m in METHODS} for step, r in pool.items()}
+    w = effort.get("watercolor")
+    if w is not None:
+        if "error" in w:
+            L += [f"Watercolor-Man: failed: {w['error']}", ""]
+        else:
+            L += [f"**Watercolor-Man** ({w['frames']} painted frames in the artist's order, prior {w['prior']}, keyframes "
+                  f"every 2nd frame; truth: the artist's own keypoints; within 3 % of the figure's height, "
+                  f"{w['tol_px']:.1f} px of {w['height_px']:.0f} px):", ""]
+            L += table(["method", "within 3 %", "clicks"],
+                       [[m, f"{100 * w['result'][m][0]:.1f} %", f"{w['result'][m][1]} of {w['result'][m][2]}"] for m in METHODS])
+            best = max(METHODS, key=lambda m: w["result"][m][0])
+            L += [f"The best here is *{best}*" + (", the default." if best == "prior+tracking" else
+                                                   "; the default is prior+tracking.") + " At 12 fps the figure moves "
+                  "far between frames, so every method is far from the 3 % mark.", ""]
+            summary.setdefault("effort", {})["watercolor"] = {m: w["result"][m][0] for m in METHODS}
+    return L
+
+
 def _matrix_section(S: Settings, matrix: dict | None, summary: dict) -> list[str]:
     """7. The prior × truth matrix (issue 13): depth error per truth, view and prior, known and estimated camera."""
     from .matrix import matrix_lines, summarize
@@ -691,7 +741,7 @@ def _matrix_section(S: Settings, matrix: dict | None, summary: dict) -> list[str
 
 
 def build_report(S: Settings, depth: dict, sweeps: dict, drawn: dict | None, speed: list[dict], elapsed: float,
-                 command: str, matrix: dict | None = None) -> tuple[str, dict[str, bytes], dict]:
+                 command: str, matrix: dict | None = None, effort: dict | None = None) -> tuple[str, dict[str, bytes], dict]:
     """(markdown, figures {name: PNG bytes}, summary)."""
     import os
 
@@ -705,6 +755,7 @@ def build_report(S: Settings, depth: dict, sweeps: dict, drawn: dict | None, spe
     body += _drawn_section(S, drawn, figs, summary)
     body += _speed_section(S, speed, figs, summary)
     body += _matrix_section(S, matrix, summary)
+    body += _effort_section(effort, summary)
     body += _problems(S, depth, sweeps, drawn, speed)
     brief = _brief(S, summary)
     head = ["# Evaluation", "",
