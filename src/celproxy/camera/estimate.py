@@ -116,6 +116,9 @@ def _weak_perspective_centres(prior: np.ndarray, drawn: np.ndarray, vis: np.ndar
 LM_MAX_ITERATIONS = 100
 LM_TOLERANCE = 1e-8
 LM_STEP = 1e-6
+#: A frame's normal equations are recomputed when its camera moved by more than this (degrees or
+#: metres) since they were; else carried over to first order.
+NE_REUSE = 1e-4
 
 
 def _banded(JtJ: np.ndarray, smoothness: float, lam: float) -> tuple[np.ndarray, np.ndarray]:
@@ -167,10 +170,20 @@ def _whole_sequence_lm(problem: CameraProblem, x0: np.ndarray, smoothness: float
     P = x0.copy()
     cost = cost_of(P, problem.residuals(P))
     nfev, lam = 1, 1e-3
+    _, JtJ, Jtr = problem.normal_equations(P)
+    P_eval = P.copy()
     for _ in range(LM_MAX_ITERATIONS):
-        _, JtJ, Jtr = problem.normal_equations(P)
+        # A frame's JᵀJ and Jᵀr depend on its own ρ only: recomputed where ρ moved by more than
+        # NE_REUSE, else carried to the new ρ to first order (Jᵀr + JᵀJ Δρ). Most frames settle long
+        # before the last few do, so most iterations recompute a few frames only.
+        moved = np.abs(P - P_eval).max(axis=1) > NE_REUSE
+        if moved.any():
+            idx = np.flatnonzero(moved)
+            _, JtJ[idx], Jtr[idx] = problem.normal_equations(P[idx], idx)
+            P_eval[idx] = P[idx]
         nfev += 1
-        g = (Jtr + smooth_grad(P)).ravel()
+        Jtr_now = Jtr + (JtJ @ (P - P_eval)[..., None])[..., 0]
+        g = (Jtr_now + smooth_grad(P)).ravel()
         improved = False
         while lam < 1e12:
             ab, diag = _banded(JtJ, smoothness, lam)
@@ -222,7 +235,7 @@ class CameraProblem:
         self.target = np.where(use[..., None], drawn[js], 0.0).reshape(F, -1, 2)
         self.point_weight = np.where(use, wwin[None, :, None], 0.0).reshape(F, -1, 1)
 
-    def _project(self, P: np.ndarray, sl: slice):
+    def _project(self, P: np.ndarray, sl):
         """Frames ``sl``'s windows under their cameras ρ = P (n, 6): K R, X − c, h = K R (X − c), its
         depth's safe divisor, the mask of points in front, the pixels x (1e4 behind the camera)."""
         KR = self.K @ camera_rotation(P[:, 0], P[:, 1], P[:, 2])  # (n, 3, 3): x ~ K (R X + t) = KR (X − c)
@@ -246,9 +259,10 @@ class CameraProblem:
             out.append((self.weights.reprojection * (x - self.target[sl]) * self.point_weight[sl]).reshape(len(x), -1))
         return np.concatenate([np.concatenate(out), self._extra(P)], axis=1)
 
-    def normal_equations(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Every frame's residuals r (F, n_frame), JᵀJ (F, 6, 6) and Jᵀr (F, 6), J the Jacobian of a
-        frame's residuals against its own ρ.
+    def normal_equations(self, P: np.ndarray, frames: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The frames' residuals r (n, n_frame), JᵀJ (n, 6, 6) and Jᵀr (n, 6), J the Jacobian of a
+        frame's residuals against its own ρ; P (n, 6) the cameras of ``frames`` (indices; None: every
+        frame, n = F).
 
         Exact chain rule through the projection x = h₁₂ / h₃, h = K R (X − c): ∂h/∂c = −K R, and
         ∂h/∂θ = K (∂R/∂θ)(X − c) with ∂R/∂θ by central differences of :func:`camera_rotation` (a 3 × 3
@@ -264,11 +278,12 @@ class CameraProblem:
         for lo in range(0, F, JACOBIAN_CHUNK):
             sl = slice(lo, lo + JACOBIAN_CHUNK)
             Pc = P[sl]
+            rows = sl if frames is None else frames[sl]
             n = len(Pc)
-            KR, d, zs, ok, x = self._project(Pc, sl)
+            KR, d, zs, ok, x = self._project(Pc, rows)
             N = d.shape[1]
-            scale = (w.reprojection * self.point_weight[sl] * ok) / zs  # (n, N, 1): 0 unused or behind
-            rc = (w.reprojection * (x - self.target[sl]) * self.point_weight[sl]).reshape(n, -1)
+            scale = (w.reprojection * self.point_weight[rows] * ok) / zs  # (n, N, 1): 0 unused or behind
+            rc = (w.reprojection * (x - self.target[rows]) * self.point_weight[rows]).reshape(n, -1)
             Jt = np.empty((n, 6, N, 2))  # ∂x/∂ρ_k per point, parameter-major (contiguous per parameter)
             for k in range(6):
                 if k < 3:
