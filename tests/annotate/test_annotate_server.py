@@ -492,6 +492,7 @@ def test_propagate_then_accept_a_frame_and_by_confidence(sample):
         assert put_frames(c, {"2": {"points": {"pelvis": [100.0, 200.0]}}}).status_code == 200
         fr2 = json.loads((sample / "drawing.json").read_text())["frames"][2]
         assert fr2["points"] == {"pelvis": [100.0, 200.0]} and len(fr2["suggested"]) == 21
+        assert put_frames(c, {"5": {"points": {"pelvis": None}}}).status_code == 200  # marked not visible
         conf = [s["confidence"] for f in json.loads((sample / "drawing.json").read_text())["frames"]
                 for s in (f.get("suggested") or {}).values()]
         cut = sorted(conf)[len(conf) // 2]
@@ -500,6 +501,9 @@ def test_propagate_then_accept_a_frame_and_by_confidence(sample):
         left = [s["confidence"] for f in after for s in (f.get("suggested") or {}).values()]
         assert left and max(left) < cut and len(left) < len(conf)
         assert after[2]["points"]["pelvis"] == [100.0, 200.0]  # a confirmed point is never replaced
+        c.post("/api/accept", content=json.dumps({"frames": [5]}), headers=JSON)
+        f5 = json.loads((sample / "drawing.json").read_text())["frames"][5]
+        assert f5["points"]["pelvis"] is None and len(f5["points"]) == 21  # nor a marker marked not visible
         bad = c.post("/api/accept", content=json.dumps({"min_confidence": 3}), headers=JSON)
         assert bad.status_code == 422 and bad.json()["field"] == "min_confidence"
 

@@ -325,7 +325,8 @@ class DrawingStore:
 
     def accept(self, frames: list[int] | None = None, min_confidence: float | None = None) -> dict:
         """Confirm suggestions: every one of ``frames``, or every one at least ``min_confidence`` sure.
-        Confirmed markers move into ``points`` (a marker the frame already has keeps its point). Returns
+        Confirmed markers move into ``points`` (a marker the frame already has, or has marked not
+        visible, keeps that). Returns
         the changed frames."""
         with self._lock:
             doc = copy.deepcopy(self._doc)
@@ -346,7 +347,7 @@ class DrawingStore:
                     continue
                 pts = fr.setdefault("points", {})
                 for m, s in take.items():
-                    if pts.get(m) is None:
+                    if m not in pts:  # annotated (or marked not visible, null) already: the user's word stays
                         pts[m] = [round(float(v), DECIMALS) for v in s["at"]]
                     del sug[m]
                 if not sug:

@@ -120,7 +120,7 @@ def track_from_keys(image: Callable[[int], np.ndarray | None], drawn: np.ndarray
     """Each non-key frame's markers tracked from the keyframe before and the one after.
 
     image(f) → (H, W) uint8 grayscale, or None where the frame has no image; drawn (F, M, 2) px; keys
-    (F,) bool; guess (F, M, 2) px, where each track starts (the prior's suggestion); gate_px (M,) how
+    (F,) bool; guess (F, M, 2) px, where each track starts (the suggestion before tracking); gate_px (M,) how
     far a track may leave it (default and at most ``gate_fraction`` of the image diagonal). Returns the
     tracks (F, M, 2) px (NaN where none was kept) and their confidence (F, M).
     """
@@ -139,7 +139,7 @@ def track_from_keys(image: Callable[[int], np.ndarray | None], drawn: np.ndarray
         return cache[f]
 
     for f in np.flatnonzero(~keys):
-        tracks, weights, errs = [], [], []
+        tracks, weights = [], []
         for k in (key_idx[key_idx < f][-1:], key_idx[key_idx > f][:1]):
             if k.size == 0:
                 continue
@@ -154,7 +154,6 @@ def track_from_keys(image: Callable[[int], np.ndarray | None], drawn: np.ndarray
             good = (fb <= settings.forward_backward_px) & (np.linalg.norm(t - guess[f], axis=-1) <= gate)
             tracks.append(np.where(good[:, None], t, np.nan))
             weights.append(1.0 / abs(f - k))
-            errs.append(fb)
         if not tracks:
             continue
         T = np.stack(tracks)  # (n, M, 2), n = 1 or 2
@@ -204,7 +203,6 @@ def suggest_markers(drawn: np.ndarray, keys: np.ndarray, *, prior_px: np.ndarray
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    F, M = drawn.shape[:2]
     c = settings.confidence_px
     x, moved = interpolate_keys(drawn, keys)
     source = np.where(np.isfinite(x[..., 0]), INTERPOLATED, 0)
