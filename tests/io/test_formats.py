@@ -191,3 +191,18 @@ def test_suggestions_round_trip_and_count_as_drawn_unless_confirmed_only(tmp_pat
     write_drawing(back.confirmed_only(), out)
     assert json.loads(out.read_text())["version"] == 1
     assert SUGGESTION_SOURCES[3] == "tracked"
+
+
+def test_json_is_written_with_rows_on_one_line_and_reads_back_the_same():
+    """dumps_json: a frame's points on one line, dicts indented, any nesting read back equal; NaN refused."""
+    from celproxy.io.atomic import dumps_json
+
+    doc = {"format": "x", "points": [[[1.5, 2.0, 3.0], None], [[1, 2, 3], [4, 5, 6]]], "radius": [[0.1, 0.2]] * 3,
+           "empty": [], "none": {}, "nested": {"a": [{"b": [1, [2, [3]]]}], 3: True}, "tuple": (1, 2), "s": "é"}
+    text = dumps_json(doc)
+    assert json.loads(text) == json.loads(json.dumps(doc))
+    lines = text.splitlines()
+    assert '    [[1.5, 2.0, 3.0], null],' in lines and '  "radius": [[0.1, 0.2], [0.1, 0.2], [0.1, 0.2]],' in lines
+    assert text.endswith("}\n")
+    with pytest.raises(ValueError):
+        dumps_json({"a": [float("nan")]})
