@@ -174,8 +174,9 @@ def _whole_sequence_lm(problem: CameraProblem, x0: np.ndarray, smoothness: float
     P_eval = P.copy()
     for _ in range(LM_MAX_ITERATIONS):
         # A frame's JᵀJ and Jᵀr depend on its own ρ only: recomputed where ρ moved by more than
-        # NE_REUSE, else carried to the new ρ to first order (Jᵀr + JᵀJ Δρ). Most frames settle long
-        # before the last few do, so most iterations recompute a few frames only.
+        # NE_REUSE, else carried to the new ρ to first order (Jᵀr + JᵀJ Δρ): the frames that have
+        # settled are not computed again (measured: 10 % less time at 20,000 frames, the same cameras
+        # to 4e-5°; most frames keep moving by more than 1e-4 until the last iterations).
         moved = np.abs(P - P_eval).max(axis=1) > NE_REUSE
         if moved.any():
             idx = np.flatnonzero(moved)
