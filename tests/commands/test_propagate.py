@@ -141,3 +141,21 @@ def test_solve_takes_suggestions_as_drawn_unless_confirmed_only(keyed):
     assert drawn == 48
     r = run("solve", sug, "--confirmed-only", "--prior", tmp / "prior.bvh", "--levels", "points", "-o", tmp / "solved2")
     assert r.exit_code == 2 and "time warp" in r.output  # 13 of 48 frames drawn: too few to time-warp
+
+
+def test_the_keyframe_fit_places_the_prior_as_the_alignment_does_on_the_keyframes(sample_dir):
+    """fit_keyframes: on the keyframes, the prior's projection is the keyframe alignment's own
+    (its cameras and its prior points), so the displacement is measured against what was fitted."""
+    from celproxy.io.mocap import read_clip
+    from celproxy.pipeline import fit_keyframes
+
+    seq = read_drawing(sample_dir / "drawing.json")
+    clip = read_clip(sample_dir / "prior_walk_06_01.bvh")
+    keys = np.arange(0, seq.n_frames, 4)
+    fit = fit_keyframes(seq, keys, clip.markers(), clip.profile.markers, clip.motion.fps)
+    al = fit.alignment
+    cols = [seq.markers.index(m) for m in al.markers]
+    want = al.camera.frames(len(keys)).project(al.prior_points)
+    np.testing.assert_allclose(fit.prior_px[keys][:, cols], want, atol=1e-6)
+    assert np.isfinite(fit.prior_px).all() and fit.camera.n_frames == seq.n_frames
+    assert np.all(np.diff(fit.prior_times) >= 0)
