@@ -469,6 +469,7 @@ class SuggestSettings:
     #: left-out keyframes' RMS, at twice the spacing), but at least gate_min_px
     gate_loo: float = 2.0
     gate_min_px: float = 2.0
+    track_px: float = 5.0  # px, the tracker's own expected error (on line art: the aperture problem along a line), against which a track and the suggestion are weighed
     confidence_px: float = 4.0  # pixels of disagreement that halve (roughly) a suggestion's confidence
 
 

@@ -12,9 +12,12 @@ propagate``; arrays only, no files).
   within a gate of the prior's suggestion (the prior says where the marker can be). Where both
   keyframes track, the two are blended by time; a marker no track keeps stays the prior's.
 
-Per marker, the keyframes decide between the prior and interpolation: each inner keyframe is predicted
-from the keyframes on either side by both (:func:`leave_one_out`), and a marker the prior predicts
-worse is interpolated (the prior's motion does not fit it: another activity, or a bad fit).
+Per marker, the keyframes weigh the prior against interpolation: each inner keyframe is predicted from
+the keyframes on either side by both (:func:`leave_one_out`). A marker the prior predicts worse is
+interpolated (the prior's motion does not fit it: another activity, or a bad fit); elsewhere the two are
+fused by inverse variance (their left-out errors), and a track is fused with that suggestion the same way
+against the tracker's own expected error (:attr:`~celproxy.config.SuggestSettings.track_px`): with dense
+keyframes the suggestion stays nearly as it is, with sparse ones the track takes over.
 
 Confidence (0 to 1) of each suggestion: for the prior, how much the keyframe offsets around it differ
 (``exp(−|d(k₁) − d(k₂)| / c)``, c = :attr:`~celproxy.config.SuggestSettings.confidence_px`); for a
@@ -215,6 +218,12 @@ def suggest_markers(drawn: np.ndarray, keys: np.ndarray, *, prior_px: np.ndarray
         worse = e_pri > e_int  # the keyframes left out say interpolation predicts this marker better
         use = np.isfinite(xp[..., 0]) & ~worse[None, :]
         e_base = np.where(worse, e_int, e_pri)
+        # where the prior is used, it is fused with interpolation by inverse variance (their left-out
+        # errors): the two err differently, so the blend beats either where both are close
+        vi, vp = (np.where(np.isfinite(e), e, np.inf) ** 2 for e in (e_int, e_pri))
+        wp = np.where(np.isfinite(vi), vi / np.maximum(vi + vp, 1e-12), 1.0)[None, :, None]
+        e_base = np.where(worse, e_int, np.sqrt(vi * vp / np.maximum(vi + vp, 1e-12)))
+        xp = np.where(np.isfinite(x), wp * xp + (1 - wp) * x, xp)
         x = np.where(use[..., None], xp, x)
         source = np.where(use, PRIOR, source)
         conf = np.where(use, np.exp(-change / c), conf)
@@ -223,7 +232,11 @@ def suggest_markers(drawn: np.ndarray, keys: np.ndarray, *, prior_px: np.ndarray
             gate = np.maximum(settings.gate_min_px, settings.gate_loo * e_base)
             xt, ct = track_from_keys(image, drawn, keys, x, tuple(image_size), settings, gate)
             got = np.isfinite(xt[..., 0])
-            x = np.where(got[..., None], xt, x)
+            # fused by inverse variance: the suggestion's expected error (its left-out keyframes') against
+            # the tracker's (track_px): dense keyframes keep the suggestion, sparse ones the track
+            vb = np.where(np.isfinite(e_base), e_base, np.inf)[None, :, None] ** 2
+            wt = vb / (vb + settings.track_px ** 2)
+            x = np.where(got[..., None], wt * np.nan_to_num(xt) + (1 - wt) * x, x)
             source = np.where(got, TRACKED, source)
             conf = np.where(got, np.maximum(ct, conf), conf)
     on = keys[:, None] & np.isfinite(drawn[..., 0])
