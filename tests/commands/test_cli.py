@@ -93,10 +93,10 @@ def test_demo_runs(tmp_path):
     assert [s["step"] for s in summary["steps"]] == steps
     prop = summary["steps"][-1]
     assert prop["suggested"] == 35 * 21 and prop["within_4px"] > 0.9  # 13 keyframes of 48
-    from celproxy.io.drawing_json import allow_outside_images, read_drawing
+    from celproxy.io.drawing_json import read_drawing
 
-    with allow_outside_images():  # it lists the sample's frames, outside the demo's folder
-        assert read_drawing(out / "propagate" / "drawing.json").suggested.present.sum() == 35 * 21
+    sug = read_drawing(out / "propagate" / "drawing.json")  # its images inside its folder
+    assert sug.suggested.present.sum() == 35 * 21 and all(Path(p).exists() for p in sug.images)
     assert len(list((out / "preview").glob("preview_*.png"))) == 48
     if "simulate" in steps:
         import imageio_ffmpeg

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -147,21 +148,23 @@ def run_demo(output: Path, console, progress: Callable, force: bool = False) -> 
         kept[keys] = drawing.points[keys]
         keyed = replace(drawing, points=kept, boxes={})
         prop_dir = tmp / "propagate"
-        prop_dir.mkdir()
+        shutil.copytree(sample / "frames", prop_dir / "frames")  # the drawing lists its images inside its folder
         t0 = time.perf_counter()
         out, _ = propagate_sequence(keyed, keys, clip=read_clip(sample / "prior_walk_06_01.bvh"), source=str(sample / "drawing.json"))
         t_prop = time.perf_counter() - t0
-        write_drawing(out, prop_dir / "drawing.json")
+        images = tuple(str(prop_dir / "frames" / Path(p).name) for p in drawing.images)
+        write_drawing(replace(out, images=images), prop_dir / "drawing.json")
         others = np.setdiff1d(np.arange(F), keys)
         err = np.linalg.norm(out.suggested.points[others] - drawing.points[others], axis=-1)
         err = err[np.isfinite(err)]
         console.print(f"8. suggestions: from the markers of {len(keys)} keyframes (every 4th frame), the other "
                       f"{err.size} markers suggested in {t_prop:.1f} s, {100 * np.mean(err <= 4.0):.0f} % within 4 px of the "
-                      f"drawn ones (median {np.median(err):.2f} px); written to propagate/drawing.json (not yet confirmed)")
+                      f"drawn ones (median {np.median(err):.2f} px); written to propagate/drawing.json (not yet confirmed; "
+                      f"celproxy annotate shows them)")
         summary["steps"].append({"step": "propagate", "keyframes": len(keys), "suggested": int(err.size),
                                  "within_4px": float(np.mean(err <= 4.0)), "median_px": float(np.median(err))})
         atomic_write_json(tmp / "summary.json", summary)
     console.print(f"wrote {output}/: summary.json, synth/ (drawing.json, camera.json, truth.json, frames/), "
                   "align/ (camera.json, alignment.json), solve/ (proxy.json, proxy.glb, proxy.usdc, skeleton.bvh, skeleton.glb, "
-                  "report.json, ...)" + wrote_sim + ", preview/ (preview_NNNN.png, preview.mp4), propagate/ (drawing.json)")
+                  "report.json, ...)" + wrote_sim + ", preview/ (preview_NNNN.png, preview.mp4), propagate/ (drawing.json, frames/)")
     return summary
