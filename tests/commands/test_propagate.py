@@ -159,3 +159,21 @@ def test_the_keyframe_fit_places_the_prior_as_the_alignment_does_on_the_keyframe
     np.testing.assert_allclose(fit.prior_px[keys][:, cols], want, atol=1e-6)
     assert np.isfinite(fit.prior_px).all() and fit.camera.n_frames == seq.n_frames
     assert np.all(np.diff(fit.prior_times) >= 0)
+
+
+def test_two_keyframes_and_a_library_folder(keyed, tmp_path):
+    """Two keyframes (no keyframe to leave out: the prior is taken as it is, and tracks as they are)
+    give a suggestion everywhere, none NaN; a folder of clips as --prior is searched with the keyframes."""
+    tmp, full, _ = keyed
+    out = tmp / "two.json"  # beside the images it lists
+    r = run("propagate", tmp / "keys.json", "--prior", tmp / "prior.bvh", "--keyframes", "0,47", "-o", out)
+    assert r.exit_code == 0, r.output
+    s = read_drawing(out)
+    free = ~s.visible  # the other annotated frames keep their points, confirmed
+    assert (s.suggested.present == free).all() and free.sum() > 500
+    assert np.isfinite(s.suggested.points[free]).all()
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    shutil.copy(tmp / "prior.bvh", lib / "walk.bvh")
+    r = run("propagate", tmp / "keys.json", "--prior", lib, "-o", tmp / "lib.json")
+    assert r.exit_code == 0 and "walk.bvh" in r.output, r.output

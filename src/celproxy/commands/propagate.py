@@ -141,9 +141,11 @@ def run_propagate(drawing_path: Path, output: Path, *, prior_path: Path | None =
 
 
 def _keys_only(seq: DrawnSequence, keys: np.ndarray) -> DrawnSequence:
-    pts = np.full(seq.points.shape, np.nan)
-    pts[keys] = seq.points[keys]
-    return DrawnSequence(seq.markers, pts, seq.image_size, seq.fps, seq.images, {}, seq.segmentations)
+    """The keyframes as a sequence of their own (at the frame rate of their median spacing), as the fit
+    sees them: what the library search matches."""
+    step = float(np.median(np.diff(keys))) if len(keys) > 1 else 1.0
+    return DrawnSequence(seq.markers, seq.points[keys], seq.image_size, seq.fps / step,
+                         tuple(seq.images[k] for k in keys), {}, tuple(seq.segmentations[k] for k in keys))
 
 
 def _with_suggestions(seq: DrawnSequence, sug: MarkerSuggestions) -> DrawnSequence:

@@ -220,9 +220,11 @@ def suggest_markers(drawn: np.ndarray, keys: np.ndarray, *, prior_px: np.ndarray
         e_base = np.where(worse, e_int, e_pri)
         # where the prior is used, it is fused with interpolation by inverse variance (their left-out
         # errors): the two err differently, so the blend beats either where both are close
-        vi, vp = (np.where(np.isfinite(e), e, np.inf) ** 2 for e in (e_int, e_pri))
-        wp = np.where(np.isfinite(vi), vi / np.maximum(vi + vp, 1e-12), 1.0)[None, :, None]
-        e_base = np.where(worse, e_int, np.sqrt(vi * vp / np.maximum(vi + vp, 1e-12)))
+        # (with fewer than three keyframes there is no left-out error: the prior is taken as it is)
+        known = np.isfinite(e_int) & np.isfinite(e_pri)
+        vi, vp = (np.where(known, e, 1.0) ** 2 for e in (e_int, e_pri))
+        wp = np.where(known, vi / np.maximum(vi + vp, 1e-12), 1.0)[None, :, None]
+        e_base = np.where(worse, e_int, np.where(known, np.sqrt(vi * vp / np.maximum(vi + vp, 1e-12)), np.nan))
         xp = np.where(np.isfinite(x), wp * xp + (1 - wp) * x, xp)
         x = np.where(use[..., None], xp, x)
         source = np.where(use, PRIOR, source)
@@ -234,8 +236,8 @@ def suggest_markers(drawn: np.ndarray, keys: np.ndarray, *, prior_px: np.ndarray
             got = np.isfinite(xt[..., 0])
             # fused by inverse variance: the suggestion's expected error (its left-out keyframes') against
             # the tracker's (track_px): dense keyframes keep the suggestion, sparse ones the track
-            vb = np.where(np.isfinite(e_base), e_base, np.inf)[None, :, None] ** 2
-            wt = vb / (vb + settings.track_px ** 2)
+            vb = np.where(np.isfinite(e_base), e_base, 0.0)[None, :, None] ** 2
+            wt = np.where(np.isfinite(e_base)[None, :, None], vb / (vb + settings.track_px ** 2), 1.0)  # unknown: the track
             x = np.where(got[..., None], wt * np.nan_to_num(xt) + (1 - wt) * x, x)
             source = np.where(got, TRACKED, source)
             conf = np.where(got, np.maximum(ct, conf), conf)
