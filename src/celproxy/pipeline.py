@@ -274,10 +274,7 @@ def fit_keyframes(drawing: DrawnSequence, keyframes: np.ndarray, prior_markers: 
 
     keys = np.asarray(keyframes, int)
     F = drawing.n_frames
-    step = float(np.median(np.diff(keys))) if len(keys) > 1 else 1.0
-    sub = DrawnSequence(drawing.markers, drawing.points[keys], drawing.image_size, drawing.fps / step,
-                        tuple(drawing.images[k] for k in keys), {}, tuple(drawing.segmentations[k] for k in keys))
-    al = align_prior(sub, prior_markers, prior_names, prior_fps, view=view, focal=focal, settings=settings)
+    al = align_prior(drawing.keyframes(keys), prior_markers, prior_names, prior_fps, view=view, focal=focal, settings=settings)
     dcols, pcols, names = common_markers(drawing, prior_names)
     frames = np.arange(F)
     times = np.interp(frames, keys, al.warp.prior_times)

@@ -2,20 +2,11 @@
 // page's next save is refused (409) with a message that offers reload or overwrite; overwrite writes
 // the page's drawing. Usage: node tests/browser/conflict_e2e.mjs URL DRAWING_JSON
 // Prints one JSON object (the message shown, the console problems); exits 1 on any failure.
-import { launch } from './launch.mjs';
+import { runPage } from './launch.mjs';
 import fs from 'node:fs';
 
 const [url, drawingPath] = process.argv.slice(2);
-const problems = [];
-const result = { console: problems };
-const browser = await launch();
-try {
-  const page = await browser.newPage({ viewport: { width: 1400, height: 860 } });
-  page.on('console', (m) => { if (m.type() === 'error' && !m.text().includes('409')) problems.push(`console: ${m.text()}`); });
-  page.on('pageerror', (e) => problems.push(`pageerror: ${e.message}`));
-  await page.goto(url);
-  await page.waitForSelector('body[data-ready="1"]', { timeout: 20000 });
-
+await runPage(url, async (page, result) => {
   // another program edits the file
   const doc = JSON.parse(fs.readFileSync(drawingPath, 'utf8'));
   doc.frames[5].points.pelvis = [11, 22];
@@ -33,12 +24,4 @@ try {
   await page.waitForFunction(() => document.getElementById('save-state').dataset.state === 'saved', null, { timeout: 10000 });
   result.conflictHidden = await page.$eval('#conflict', (e) => e.hidden);
   result.pagePelvis0 = await page.evaluate(() => window.celproxyAnnotate.state.doc.frames[0].points.pelvis);
-  console.log(JSON.stringify(result));
-  await browser.close();
-  process.exit(problems.length ? 1 : 0);
-} catch (err) {
-  result.error = String(err && err.stack || err);
-  console.log(JSON.stringify(result));
-  await browser.close();
-  process.exit(1);
-}
+}, { ignore: (text) => text.includes('409') });

@@ -1,18 +1,10 @@
 // A drawing whose images lie outside the served folder shows its frames (issue 17, item 2), and a listed
 // image that is refused says which and why. Usage: node tests/browser/outside_e2e.mjs URL
 // Prints one JSON object (what each frame's image did, the console problems); exits 1 on any failure.
-import { launch } from './launch.mjs';
+import { runPage } from './launch.mjs';
 
 const [url] = process.argv.slice(2);
-const problems = [];
-const result = { console: problems };
-const browser = await launch();
-try {
-  const page = await browser.newPage({ viewport: { width: 1200, height: 800 } });
-  page.on('console', (m) => { if (m.type() === 'error') problems.push(`console: ${m.text()}`); });
-  page.on('pageerror', (e) => problems.push(`pageerror: ${e.message}`));
-  await page.goto(url);
-  await page.waitForSelector('body[data-ready="1"]', { timeout: 20000 });
+await runPage(url, async (page, result) => {
   // frame 0: an image outside the folder, allow-listed; frame 1: a listed link, refused
   for (const i of [0, 1]) {
     await page.evaluate((k) => window.celproxyAnnotate.stage.image(k), i);
@@ -26,12 +18,4 @@ try {
     const img = window.celproxyAnnotate.stage.image(k);
     return { ready: !!img.dataset.ready, failed: img.dataset.failed || null, width: img.naturalWidth };
   }));
-  console.log(JSON.stringify(result));
-  await browser.close();
-  process.exit(problems.length ? 1 : 0);
-} catch (err) {
-  result.error = String(err && err.stack || err);
-  console.log(JSON.stringify(result));
-  await browser.close();
-  process.exit(1);
-}
+}, { viewport: { width: 1200, height: 800 } });

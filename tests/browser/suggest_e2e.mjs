@@ -3,20 +3,13 @@
 // POINTS_JSON: {"frame": f, "accept": a, "points": {marker: [x, y]}} — where to click; SHOT (optional):
 // a screenshot of frame a + 1 after the suggestions. Prints one JSON object (where
 // each marker was clicked, the page's messages, console problems); exits 1 on any failure.
-import { launch } from './launch.mjs';
+import { runPage } from './launch.mjs';
 
 const [url, pointsJson, shot] = process.argv.slice(2);
 const { frame, accept, points } = JSON.parse(pointsJson);
-const problems = [];
-const result = { console: problems, clicked: {} };
-const browser = await launch();
 const idle = () => window.celproxyAnnotate.queue.pending.size === 0 && !window.celproxyAnnotate.queue.running;
-try {
-  const page = await browser.newPage({ viewport: { width: 1400, height: 1000 } });
-  page.on('console', (m) => { if (m.type() === 'error') problems.push(`console: ${m.text()}`); });
-  page.on('pageerror', (e) => problems.push(`pageerror: ${e.message}`));
-  await page.goto(url);
-  await page.waitForSelector('body[data-ready="1"]', { timeout: 20000 });
+await runPage(url, async (page, result) => {
+  result.clicked = {};
   await page.evaluate((f) => window.celproxyAnnotate.state.setFrame(f), frame);
   const box = await page.locator('#canvas').boundingBox();
   const placed = [];
@@ -49,13 +42,4 @@ try {
   await page.waitForFunction(idle, null, { timeout: 15000 });
   result.acceptMessage = await page.textContent('#message');
   result.status = await page.evaluate((f) => window.celproxyAnnotate.state.markers.map((m) => window.celproxyAnnotate.state.status(f + 1, m)), accept);
-  console.log(JSON.stringify(result));
-  await browser.close();
-  process.exit(problems.length ? 1 : 0);
-} catch (err) {
-  result.error = String(err && err.stack || err);
-  result.message = await (async () => { try { return await browser.contexts()[0].pages()[0].textContent('#message'); } catch { return null; } })();
-  console.log(JSON.stringify(result));
-  await browser.close();
-  process.exit(1);
-}
+}, { viewport: { width: 1400, height: 1000 } });

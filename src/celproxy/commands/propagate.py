@@ -11,6 +11,7 @@ whose suggestions are stored as not yet confirmed (``celproxy.drawing`` version 
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -130,7 +131,7 @@ def run_propagate(drawing_path: Path, output: Path, *, prior_path: Path | None =
     clip = None
     if method != "interpolation":
         if Path(prior_path).is_dir():
-            prior_path, _, _ = choose_prior(drawing_path, prior_path, drawing=_keys_only(seq.confirmed_only(), keys))
+            prior_path, _, _ = choose_prior(drawing_path, prior_path, drawing=seq.confirmed_only().keyframes(keys))
         clip = read_clip(prior_path, markers_map=markers_map)
     out, notes = propagate_sequence(seq, keys, clip=clip, method=method, view=view, focal=focal, settings=settings,
                                     source=str(drawing_path))
@@ -140,17 +141,8 @@ def run_propagate(drawing_path: Path, output: Path, *, prior_path: Path | None =
     return PropagateRun(out, keys, method, counts, None if clip is None else clip.name, notes)
 
 
-def _keys_only(seq: DrawnSequence, keys: np.ndarray) -> DrawnSequence:
-    """The keyframes as a sequence of their own (at the frame rate of their median spacing), as the fit
-    sees them: what the library search matches."""
-    step = float(np.median(np.diff(keys))) if len(keys) > 1 else 1.0
-    return DrawnSequence(seq.markers, seq.points[keys], seq.image_size, seq.fps / step,
-                         tuple(seq.images[k] for k in keys), {}, tuple(seq.segmentations[k] for k in keys))
-
-
 def _with_suggestions(seq: DrawnSequence, sug: MarkerSuggestions) -> DrawnSequence:
     """``seq`` (its confirmed points kept, all of them) with ``sug`` where it has no point."""
     free = ~seq.visible & (sug.source > 0)
-    return DrawnSequence(seq.markers, seq.points, seq.image_size, seq.fps, seq.images, seq.boxes, seq.segmentations,
-                         Suggestions(np.where(free[..., None], sug.points, np.nan), np.where(free, sug.source, 0),
-                                     np.where(free, sug.confidence, 0.0)))
+    return replace(seq, suggested=Suggestions(np.where(free[..., None], sug.points, np.nan),
+                                              np.where(free, sug.source, 0), np.where(free, sug.confidence, 0.0)))

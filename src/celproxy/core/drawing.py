@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -151,20 +151,27 @@ class DrawnSequence:
     def column(self, marker: str) -> int:
         return self.markers.index(marker)
 
+    def keyframes(self, keys) -> DrawnSequence:
+        """The frames ``keys`` (sorted indices) as a sequence of their own, at the frame rate of their
+        median spacing (how a fit to the keyframes alone sees them); no boxes, no suggestions."""
+        keys = np.asarray(keys, int)
+        step = float(np.median(np.diff(keys))) if len(keys) > 1 else 1.0
+        return DrawnSequence(self.markers, self.points[keys], self.image_size, self.fps / step,
+                             tuple(self.images[k] for k in keys), {}, tuple(self.segmentations[k] for k in keys))
+
     def with_suggestions(self) -> DrawnSequence:
         """The sequence with its suggested markers taken as drawn (what the solving commands use unless
         told ``--confirmed-only``); itself when it has none."""
         if self.suggested is None:
             return self
-        pts = np.where(self.suggested.present[..., None], self.suggested.points, self.points)
-        return DrawnSequence(self.markers, pts, self.image_size, self.fps, self.images, self.boxes, self.segmentations)
+        return replace(self, points=np.where(self.suggested.present[..., None], self.suggested.points, self.points),
+                       suggested=None)
 
     def confirmed_only(self) -> DrawnSequence:
         """The sequence without its suggestions."""
         if self.suggested is None:
             return self
-        return DrawnSequence(self.markers, self.points, self.image_size, self.fps, self.images, self.boxes,
-                             self.segmentations)
+        return replace(self, suggested=None)
 
     def visibility_counts(self) -> dict[str, int]:
         """Number of frames each marker is visible in."""

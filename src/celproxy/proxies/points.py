@@ -42,6 +42,18 @@ class AttachmentPoints:
     filled: np.ndarray
 
 
+def _projections_and_depths(camera: Camera, prior: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The cameras' projection matrices (F, 3, 4) and the prior's depths z̃ (F, M) metres; raises
+    EstimationError where part of the prior lies behind its camera."""
+    F, M = prior.shape[:2]
+    Mp = camera.projection_matrices(F)
+    Xh = np.concatenate([prior, np.ones((F, M, 1))], axis=-1)
+    z = np.einsum("fa,fma->fm", Mp[:, 2], Xh)  # K's last row is (0, 0, 1)
+    if (z <= 0).any():
+        raise EstimationError("attachment points: part of the prior lies behind the camera")
+    return Mp, z
+
+
 def attachment_system(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
                       weights: PointWeights = POINT_WEIGHTS) -> tuple[sp.csr_matrix, np.ndarray]:
     """The weighted stacked system W A X = W b of all markers (unknowns marker-major, 4 per frame).
@@ -57,12 +69,8 @@ def attachment_system(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
     A : (rows, 4 F M) sparse, weighted. b : (rows,) weighted right-hand side.
     """
     F, M = drawn.shape[:2]
-    Mp = camera.projection_matrices(F)  # (F, 3, 4)
+    Mp, z = _projections_and_depths(camera, prior)
     vis = ~np.isnan(drawn[..., 0])
-    Xh = np.concatenate([prior, np.ones((F, M, 1))], axis=-1)
-    z = np.einsum("fa,fma->fm", Mp[:, 2], Xh)  # prior depth (K's last row is (0, 0, 1))
-    if (z <= 0).any():
-        raise EstimationError("attachment points: part of the prior lies behind the camera")
     col = (np.arange(M)[None, :] * F + np.arange(F)[:, None]) * 4  # first unknown of (i, j): (F, M)
     rows, cols, vals, rhs = [], [], [], []
     r0 = 0
@@ -146,12 +154,8 @@ class AttachmentRows:
     def build(cls, drawn: np.ndarray, camera: Camera, prior: np.ndarray, weights: PointWeights) -> AttachmentRows:
         """From drawn (F, M, 2) pixels (NaN where not drawn), the camera and the prior (F, M, 3) metres."""
         F, M = drawn.shape[:2]
-        Mp = camera.projection_matrices(F)  # (F, 3, 4)
+        Mp, z = _projections_and_depths(camera, prior)
         vis = ~np.isnan(drawn[..., 0])
-        Xh = np.concatenate([prior, np.ones((F, M, 1))], axis=-1)
-        z = np.einsum("fa,fma->fm", Mp[:, 2], Xh)  # prior depth (K's last row is (0, 0, 1))
-        if (z <= 0).any():
-            raise EstimationError("attachment points: part of the prior lies behind the camera")
         x = np.where(vis, drawn[..., 0], 0.0)[..., None]
         y = np.where(vis, drawn[..., 1], 0.0)[..., None]
         scale = np.where(vis, weights.ray / z, 0.0)[..., None]  # not drawn: no ray rows
