@@ -50,3 +50,35 @@ def test_tracking_camera_recovered_and_steady():
     assert c[:, 1].min() > 0.5  # above the floor (y = 0), near the true 1.5 m
     assert np.linalg.norm(np.diff(c, 2, axis=0), axis=1).max() < 0.1  # no frame-to-frame jumps
     assert est.rms_px < 5.0
+
+
+def test_coarse_to_fine_reaches_the_direct_solves_minimum(monkeypatch):
+    """A long sequence is solved on every 8th frame first, then on all of them from that start: the
+    same minimum as the direct whole-sequence solve (the coarse level is only a start)."""
+    import celproxy.camera.estimate as est_mod
+    from celproxy.config import CAMERA_WEIGHTS as W
+
+    F = 400
+    X = _figure(F, seed=1)
+    X[:, :, 1] += 0.1 * np.sin(np.arange(F) / 7.0)[:, None]  # a bob the prior does not have: cameras differ per frame
+    K = intrinsics(900.0, (640, 480))
+    Rs, ts = zip(*(look_at(np.array([X[i, 0, 0] + 0.5 * np.sin(i / 30), 1.5, 4.0]), np.array([X[i, 0, 0], 1.0, 0.0]))
+                   for i in range(F)))
+    cam = Camera(np.broadcast_to(K, (F, 3, 3)), np.stack(Rs), np.stack(ts), (640, 480))
+    drawn = cam.project(X)
+    prior = _figure(F, seed=2)
+    problem = est_mod.CameraProblem(drawn, prior, K, W)
+
+    def cost(P):
+        return float(np.sum(problem.residuals(P) ** 2) + W.smoothness ** 2 * np.sum(np.diff(P, axis=0) ** 2))
+
+    direct = estimate_camera(drawn, prior, (640, 480), (0.0, 5.0), focal=900.0)
+    monkeypatch.setattr(est_mod, "COARSE_MIN_FRAMES", 16)  # 400 frames -> 51 -> all 400
+    levels = []
+    real = est_mod._whole_sequence_lm
+    monkeypatch.setattr(est_mod, "_whole_sequence_lm", lambda pr, x0, s2: levels.append(len(x0)) or real(pr, x0, s2))
+    c2f = estimate_camera(drawn, prior, (640, 480), (0.0, 5.0), focal=900.0)
+    assert levels == [51, 400]
+    assert cost(c2f.params) <= cost(direct.params) * (1 + 1e-6)
+    assert np.abs(c2f.params - direct.params)[:, :3].max() < 0.05  # degrees
+    assert np.abs(c2f.params - direct.params)[:, 3:].max() < 0.005  # metres

@@ -121,30 +121,29 @@ LM_STEP = 1e-6
 NE_REUSE = 1e-4
 
 
-def _banded(JtJ: np.ndarray, smoothness: float, lam: float) -> tuple[np.ndarray, np.ndarray]:
-    """The LM matrix blockdiag(JᵀJ) + smoothness² (DᵀD ⊗ I₆), damped by (1 + lam) on its diagonal, in
+def _banded(JtJ: np.ndarray, s2: np.ndarray, lam: float) -> np.ndarray:
+    """The LM matrix blockdiag(JᵀJ) + Σ_gaps s2_g (DᵀD ⊗ I₆), damped by (1 + lam) on its diagonal, in
     ``scipy.linalg.solveh_banded``'s upper form (7, 6F) — a frame's 6 × 6 block and the smoothness
-    coupling of a parameter with the same parameter of the next frame, 6 places on — and its diagonal."""
+    coupling of a parameter with the same parameter of the next frame, 6 places on.
+    s2 : (F − 1,) the squared smoothness weight of each gap between consecutive frames."""
     F = JtJ.shape[0]
     n = 6 * F
     ab = np.zeros((7, n))
-    s2 = smoothness ** 2
     for k in range(6):  # within a frame's block: entries (a, a + k)
         band = np.zeros((F, 6))
-        band[:, k:] = np.stack([JtJ[:, a - k, a] for a in range(k, 6)], axis=1) if k < 6 else 0.0
+        band[:, k:] = np.stack([JtJ[:, a - k, a] for a in range(k, 6)], axis=1)
         ab[6 - k] = band.ravel()  # ab[u − k, j] = H[j − k, j], j = 6 f + a
-    deg = np.full(F, 2.0)
-    deg[[0, -1]] = 1.0
-    if F == 1:
-        deg[:] = 0.0
-    diag = ab[6] + s2 * np.repeat(deg, 6)
-    ab[6] = diag * (1.0 + lam)
-    ab[0, 6:] = -s2  # H[j − 6, j]: the same parameter, one frame on
-    return ab, diag
+    deg = np.zeros(F)  # each frame's summed gap weights
+    deg[:-1] += s2
+    deg[1:] += s2
+    ab[6] = (ab[6] + np.repeat(deg, 6)) * (1.0 + lam)
+    ab[0, 6:] = -np.repeat(s2, 6)  # H[j − 6, j]: the same parameter, one frame on
+    return ab
 
 
-def _whole_sequence_lm(problem: CameraProblem, x0: np.ndarray, smoothness: float) -> tuple[np.ndarray, int]:
-    """Minimise Σ_i ‖r_i(ρ_i)‖² + smoothness² Σ_i ‖ρ_{i+1} − ρ_i‖² over all ρ (F, 6).
+def _whole_sequence_lm(problem: CameraProblem, x0: np.ndarray, s2: np.ndarray) -> tuple[np.ndarray, int]:
+    """Minimise Σ_i ‖r_i(ρ_i)‖² + Σ_i s2_i ‖ρ_{i+1} − ρ_i‖² over all ρ (F, 6); s2 (F − 1,) the squared
+    smoothness weight of each gap.
 
     Levenberg–Marquardt with the exact step. Why not scipy's ``least_squares``: its sparse trust-region
     step is an inexact LSMR solve, which on this problem (residuals in pixels, a very weak smoothness
@@ -157,15 +156,17 @@ def _whole_sequence_lm(problem: CameraProblem, x0: np.ndarray, smoothness: float
     """
     F = x0.shape[0]
 
+    s2 = np.asarray(s2, float)[:, None]
+
     def smooth_grad(P):
         g = np.zeros_like(P)
-        d = np.diff(P, axis=0)
+        d = s2 * np.diff(P, axis=0)
         g[:-1] -= d
         g[1:] += d
-        return (smoothness ** 2) * g
+        return g
 
     def cost_of(P, r):
-        return float(np.sum(r ** 2) + (smoothness ** 2) * np.sum(np.diff(P, axis=0) ** 2))
+        return float(np.sum(r ** 2) + np.sum(s2 * np.diff(P, axis=0) ** 2))
 
     P = x0.copy()
     cost = cost_of(P, problem.residuals(P))
@@ -187,7 +188,7 @@ def _whole_sequence_lm(problem: CameraProblem, x0: np.ndarray, smoothness: float
         g = (Jtr_now + smooth_grad(P)).ravel()
         improved = False
         while lam < 1e12:
-            ab, diag = _banded(JtJ, smoothness, lam)
+            ab = _banded(JtJ, s2[:, 0], lam)
             ab[6] = np.maximum(ab[6], 1e-12 * (1.0 + lam))
             try:
                 step = solveh_banded(ab, -g, check_finite=False).reshape(F, 6)
@@ -209,42 +210,92 @@ def _whole_sequence_lm(problem: CameraProblem, x0: np.ndarray, smoothness: float
     return P, nfev
 
 
+#: Coarse-to-fine in time: a sequence of at least COARSE_FACTOR × COARSE_MIN_FRAMES frames is first
+#: solved on every COARSE_FACTOR-th frame (recursively), and that solution, interpolated, starts the
+#: finer solve.
+COARSE_FACTOR = 8
+COARSE_MIN_FRAMES = 256
+
+
+def _coarse_to_fine(drawn: np.ndarray, prior: np.ndarray, K: np.ndarray, weights: CameraWeights,
+                    x0: np.ndarray) -> tuple[np.ndarray, int]:
+    """The whole-sequence solve (:func:`_whole_sequence_lm`) started from coarser solves in time.
+
+    From the start x0 (F, 6) a long sequence needs many Levenberg–Marquardt iterations (30 at 20,000
+    frames, each over every frame), as its cameras travel far from the orthographic guess. Solved on
+    every k-th frame first (each with its own window of neighbours, so the same residuals), the same
+    iterations cost a k-th; the cameras interpolated linearly between those frames then start the finer
+    solve close to its minimum. The coarse problem is the fine one's cost with the cameras linear
+    between its frames: a gap of g frames costs s²/g ‖Δρ‖² of smoothness, and each coarse frame
+    stands for F / n frames of data; divided by that, the gap's weight is s² n / (g F).
+    Returns (ρ (F, 6), residual evaluations over all levels, in fine-frame units rounded up).
+    """
+    F = len(x0)
+    levels = [np.arange(F)]
+    while len(levels[-1]) >= COARSE_FACTOR * COARSE_MIN_FRAMES:
+        idx = levels[-1][::COARSE_FACTOR]
+        if idx[-1] != F - 1:
+            idx = np.append(idx, F - 1)
+        levels.append(idx)
+    P = x0[levels[-1]]
+    evaluations = 0.0
+    for li in range(len(levels) - 1, -1, -1):
+        idx = levels[li]
+        if li < len(levels) - 1:  # start from the coarser level's cameras, interpolated
+            coarse = levels[li + 1]
+            P = np.stack([np.interp(idx, coarse, P[:, c]) for c in range(6)], axis=1)
+        s2 = weights.smoothness ** 2 * len(idx) / (np.diff(idx) * F)
+        problem = CameraProblem(drawn, prior, K, weights, None if li == 0 else idx)
+        P, nfev = _whole_sequence_lm(problem, P, s2)
+        evaluations += nfev * len(idx) / F
+    return P, int(np.ceil(evaluations))
+
+
 #: Frames per chunk when the normal equations are built (the per-point Jacobian of a chunk is
 #: (n, 2 W M, 6): chunks keep it in cache and the memory flat as the sequence grows).
-JACOBIAN_CHUNK = 2048
+JACOBIAN_CHUNK = 1024
 
 
 class CameraProblem:
     """The windowed camera residuals of a drawn sequence, e_g (reprojection of the prior over each
     frame's window, in pixels), e_l (ground) and e_o (roll), frame by frame.
 
-    drawn : (F, M, 2) pixels, NaN where not drawn; prior : (F, M, 3) metres; K : (3, 3). Each frame i
+    drawn : (F, M, 2) pixels, NaN where not drawn; prior : (F, M, 3) metres; K : (3, 3); frames :
+    indices of the frames whose residuals the problem holds (default all; their windows still reach
+    their neighbours in ``drawn`` and ``prior``). Each frame i
     has the residuals of its window's points under its own camera ρ_i = (yaw, pitch, roll in degrees,
     centre in metres): ``n_frame = 2 W M + 2`` numbers, W = 2 · window + 1.
     """
 
-    def __init__(self, drawn: np.ndarray, prior: np.ndarray, K: np.ndarray, weights: CameraWeights) -> None:
-        F = drawn.shape[0]
+    def __init__(self, drawn: np.ndarray, prior: np.ndarray, K: np.ndarray, weights: CameraWeights,
+                 frames: np.ndarray | None = None) -> None:
         vis = ~np.isnan(drawn[..., 0])
-        js, inside = _windows(F, int(weights.window))
+        js, inside = _windows(drawn.shape[0], int(weights.window))
+        if frames is not None:  # the problem of these frames only (each with its own window)
+            js, inside = js[frames], inside[frames]
+        F = len(js)
         offsets = np.arange(-int(weights.window), int(weights.window) + 1)
         wwin = np.where(offsets == 0, 1.0, weights.window_weight)
         use = inside[:, :, None] & vis[js]  # (F, W, M)
         self.K = np.asarray(K, float)
         self.weights = weights
-        self.prior = prior[js].reshape(F, -1, 3)  # (F, W·M, 3) each frame's window
-        self.target = np.where(use[..., None], drawn[js], 0.0).reshape(F, -1, 2)
-        self.point_weight = np.where(use, wwin[None, :, None], 0.0).reshape(F, -1, 1)
+        # Coordinate-major (F, 3, N), N = W·M points: a frame's x, y or z of all its window's points are
+        # contiguous, so the projection and each parameter's Jacobian rows are whole-row array operations
+        # (measured: the normal equations in half the time of the point-major layout).
+        self.prior = np.ascontiguousarray(prior[js].reshape(F, -1, 3).transpose(0, 2, 1))
+        self.target = np.ascontiguousarray(np.where(use[..., None], drawn[js], 0.0).reshape(F, -1, 2).transpose(0, 2, 1))
+        self.point_weight = weights.reprojection * np.where(use, wwin[None, :, None], 0.0).reshape(F, 1, -1)
 
     def _project(self, P: np.ndarray, sl):
-        """Frames ``sl``'s windows under their cameras ρ = P (n, 6): K R, X − c, h = K R (X − c), its
-        depth's safe divisor, the mask of points in front, the pixels x (1e4 behind the camera)."""
-        KR = self.K @ camera_rotation(P[:, 0], P[:, 1], P[:, 2])  # (n, 3, 3): x ~ K (R X + t) = KR (X − c)
-        d = self.prior[sl] - P[:, None, 3:]  # (n, W·M, 3)
-        h = np.matmul(d, KR.transpose(0, 2, 1))
-        ok = h[..., 2:3] > 1e-6
-        zs = np.where(ok, h[..., 2:3], 1.0)
-        return KR, d, zs, ok, np.where(ok, h[..., :2] / zs, 1e4)
+        """Frames ``sl``'s windows under their cameras ρ = P (n, 6): K R (n, 3, 3), X − c (n, 3, N),
+        h₃ = the depth's safe divisor (n, 1, N), the mask of points in front, the pixels x (n, 2, N)
+        (1e4 behind the camera). h = K R (X − c), as x ~ K (R X + t)."""
+        KR = self.K @ camera_rotation(P[:, 0], P[:, 1], P[:, 2])
+        d = self.prior[sl] - P[:, 3:, None]
+        h = KR @ d
+        ok = h[:, 2:3] > 1e-6
+        zs = np.where(ok, h[:, 2:3], 1.0)
+        return KR, d, zs, ok, np.where(ok, h[:, :2] / zs, 1e4)
 
     def _extra(self, P: np.ndarray) -> np.ndarray:
         """The ground and roll residuals (n, 2)."""
@@ -252,12 +303,13 @@ class CameraProblem:
         return np.stack([w.ground * np.maximum(0.0, w.mu - P[:, 4]), w.roll * P[:, 2]], -1)
 
     def residuals(self, P: np.ndarray, start: int = 0) -> np.ndarray:
-        """(n, n_frame): frames start … start + n − 1's residuals, each under its own camera ρ = P (n, 6)."""
+        """(n, n_frame): frames start … start + n − 1's residuals, each under its own camera ρ = P (n, 6)
+        (a frame's window's x errors, then its y errors, then e_l and e_o)."""
         out = []
         for lo in range(0, len(P), JACOBIAN_CHUNK):
             sl = slice(start + lo, start + min(lo + JACOBIAN_CHUNK, len(P)))
             x = self._project(P[lo:lo + JACOBIAN_CHUNK], sl)[-1]
-            out.append((self.weights.reprojection * (x - self.target[sl]) * self.point_weight[sl]).reshape(len(x), -1))
+            out.append(((x - self.target[sl]) * self.point_weight[sl]).reshape(len(x), -1))
         return np.concatenate([np.concatenate(out), self._extra(P)], axis=1)
 
     def normal_equations(self, P: np.ndarray, frames: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -272,7 +324,8 @@ class CameraProblem:
         """
         w = self.weights
         F = len(P)
-        r = np.empty((F, self.prior.shape[1] * 2 + 2))
+        N = self.prior.shape[2]
+        r = np.empty((F, 2 * N + 2))
         JtJ = np.empty((F, 6, 6))
         Jtr = np.empty((F, 6))
         eps = 1e-4  # degrees
@@ -282,19 +335,18 @@ class CameraProblem:
             rows = sl if frames is None else frames[sl]
             n = len(Pc)
             KR, d, zs, ok, x = self._project(Pc, rows)
-            N = d.shape[1]
-            scale = (w.reprojection * self.point_weight[rows] * ok) / zs  # (n, N, 1): 0 unused or behind
-            rc = (w.reprojection * (x - self.target[rows]) * self.point_weight[rows]).reshape(n, -1)
-            Jt = np.empty((n, 6, N, 2))  # ∂x/∂ρ_k per point, parameter-major (contiguous per parameter)
+            scale = self.point_weight[rows] * ok / zs  # (n, 1, N): 0 unused or behind
+            rc = ((x - self.target[rows]) * self.point_weight[rows]).reshape(n, -1)
+            Jt = np.empty((n, 6, 2, N))  # ∂x/∂ρ_k, parameter-major, then coordinate: contiguous rows
             for k in range(6):
                 if k < 3:
                     dP = np.zeros((n, 3))
                     dP[:, k] = eps
                     dR = (camera_rotation(*(Pc[:, :3] + dP).T) - camera_rotation(*(Pc[:, :3] - dP).T)) / (2 * eps)
-                    dh = np.matmul(d, (self.K @ dR).transpose(0, 2, 1))  # ∂h/∂θ_k = K (∂R/∂θ_k)(X − c)
+                    dh = (self.K @ dR) @ d  # ∂h/∂θ_k = K (∂R/∂θ_k)(X − c)
                 else:
-                    dh = -KR[:, None, :, k - 3]  # ∂h/∂c = −K R
-                np.multiply(scale, dh[..., :2] - x * dh[..., 2:3], out=Jt[:, k])
+                    dh = -KR[:, :, k - 3, None]  # ∂h/∂c = −K R
+                np.multiply(scale, dh[:, :2] - x * dh[:, 2:3], out=Jt[:, k])
             Jt = Jt.reshape(n, 6, 2 * N)
             JtJ[sl] = Jt @ Jt.transpose(0, 2, 1)
             Jtr[sl] = (Jt @ rc[..., None])[..., 0]
@@ -356,10 +408,10 @@ def estimate_camera(
         for c in range(3, 6):
             x0[bad, c] = np.interp(np.flatnonzero(bad), good, x0[good, c])
 
-    problem = CameraProblem(drawn, prior, K, weights)
     if whole_sequence:
-        P, iters = _whole_sequence_lm(problem, x0, weights.smoothness)
+        P, iters = _coarse_to_fine(drawn, prior, K, weights, x0)
     else:
+        problem = CameraProblem(drawn, prior, K, weights)
         P = np.empty((F, 6))
         iters = 0
         for i in range(F):
