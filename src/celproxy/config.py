@@ -342,6 +342,10 @@ class OutputRules:
     lock_poll_s: float = 0.05
     #: How many of a folder's foreign files an error message names.
     foreign_listed: int = 5
+    #: From this many frames on, the USD stage is written by a child process while the other files
+    #: are written (usd-core holds the GIL throughout, so a thread does not help); below, the child's
+    #: start (about 0.4 s) costs more than it saves.
+    usd_aside_frames: int = 4000
 
 
 OUTPUT_RULES = OutputRules()

@@ -483,3 +483,50 @@ def test_blender_imports_the_usdc_volumes_where_they_are(proxy, tmp_path):
         assert bottom.any() and top.any() and (bottom | top).all()
         assert dist[bottom].max() == pytest.approx(r[k, 0], abs=1e-4)
         assert dist[top].max() == pytest.approx(r[k, 1], abs=1e-4)
+
+
+# ------------------------------------------------------------------------------- written aside
+
+
+def test_usd_written_aside_is_the_same_stage(proxy, tmp_path):
+    """The child process writes the byte-for-byte same crate as write_proxy_usd, while the block runs."""
+    from celproxy.io.usd import usd_written_aside
+
+    write_proxy_usd(proxy, tmp_path / "here.usdc")
+    with usd_written_aside(proxy, tmp_path / "aside.usdc"):
+        (tmp_path / "beside.txt").write_text("written meanwhile")
+    assert (tmp_path / "aside.usdc").read_bytes() == (tmp_path / "here.usdc").read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["aside.usdc", "beside.txt", "here.usdc"]
+
+
+def test_usd_written_aside_reports_the_childs_reason(proxy, tmp_path):
+    from celproxy.io.usd import usd_written_aside
+
+    with pytest.raises(OSError, match=r"proxy.abc: .*usdc"):
+        with usd_written_aside(proxy, tmp_path / "proxy.abc"):
+            pass
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_usd_written_aside_is_stopped_when_the_block_fails(proxy, tmp_path):
+    """An error among the other files stops the child: no USD file, no error of its own."""
+    from celproxy.io.usd import usd_written_aside
+
+    with pytest.raises(RuntimeError, match="another writer failed"):
+        with usd_written_aside(proxy, tmp_path / "proxy.usdc"):
+            raise RuntimeError("another writer failed")
+    assert not (tmp_path / "proxy.usdc").exists()
+
+
+def test_write_exports_aside_or_not_writes_the_same_files(proxy, tmp_path):
+    from celproxy.io.exports import write_exports
+
+    names = {}
+    for aside in (False, True):
+        folder = tmp_path / str(aside)
+        folder.mkdir()
+        names[aside] = write_exports(proxy, None, folder, aside=aside)
+        assert sorted(p.name for p in folder.iterdir()) == sorted(names[aside])
+    assert names[True] == names[False] == ["proxy.glb", "proxy.usdc"]
+    for n in names[True]:
+        assert (tmp_path / "True" / n).read_bytes() == (tmp_path / "False" / n).read_bytes()

@@ -202,7 +202,23 @@ def test_json_is_written_with_rows_on_one_line_and_reads_back_the_same():
     text = dumps_json(doc)
     assert json.loads(text) == json.loads(json.dumps(doc))
     lines = text.splitlines()
-    assert '    [[1.5, 2.0, 3.0], null],' in lines and '  "radius": [[0.1, 0.2], [0.1, 0.2], [0.1, 0.2]],' in lines
+    assert '    [[1.5,2.0,3.0],null],' in lines and '  "radius": [[0.1,0.2],[0.1,0.2],[0.1,0.2]],' in lines
     assert text.endswith("}\n")
     with pytest.raises(ValueError):
         dumps_json({"a": [float("nan")]})
+    # numpy arrays (written by orjson) read back as their lists, with the same lines
+    rng = np.random.default_rng(0)
+    arrays = {"points": rng.normal(size=(4, 3, 3)), "radius": rng.random((5, 2)), "filled": rng.random((2, 3)) > 0.5,
+              "frames": np.arange(4), "f32": rng.random(3).astype(np.float32), "none": np.zeros((0, 3)),
+              "strided": rng.normal(size=(6, 4))[::2, ::3]}
+    text = dumps_json(arrays)
+    as_lists = {k: v.tolist() for k, v in arrays.items()}
+    back = json.loads(text)
+    assert back.keys() == as_lists.keys()
+    for k, a in arrays.items():  # float32: its shortest decimal, which reads back as the same float32
+        np.testing.assert_array_equal(np.asarray(back[k], dtype=a.dtype).reshape(a.shape), a)
+    assert [ln for ln in text.splitlines() if ln.startswith("    [[")] == [
+        ln for ln in dumps_json({"points": as_lists["points"]}).splitlines() if ln.startswith("    [[")]
+    for bad in (np.array([1.0, np.nan]), np.array([[np.inf]]), np.full((2, 2, 2), np.nan)):
+        with pytest.raises(ValueError):
+            dumps_json({"a": bad})

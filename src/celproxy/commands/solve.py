@@ -118,20 +118,10 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
         atomic_write_json(tmp / "report.json", report)
         atomic_write_text(tmp / "report.txt", "\n".join(lines) + "\n")
         written += ["report.json", "report.txt"]
-        from ..io.gltf import write_proxy_glb
-        from ..io.usd import write_proxy_usd
+        from ..io.exports import write_exports
 
-        usd = "proxy.usda" if usd_ascii else "proxy.usdc"
-        write_proxy_glb(result.proxy, tmp / "proxy.glb")
-        write_proxy_usd(result.proxy, tmp / usd)
-        written += ["proxy.glb", usd]
-        if result.skeleton is not None:
-            from ..io.bvh import write_bvh
-            from ..io.gltf_skin import write_skeleton_glb
-
-            write_bvh(result.skeleton.motion, tmp / "skeleton.bvh")
-            write_skeleton_glb(result.skeleton.motion, tmp / "skeleton.glb")
-            written += ["skeleton.bvh", "skeleton.glb"]
+        written += write_exports(result.proxy, None if result.skeleton is None else result.skeleton.motion, tmp,
+                                 usd_ascii=usd_ascii)
     return SolveRun(result, [output / w for w in written], lines)
 
 

@@ -516,9 +516,16 @@ def _speed_section(S: Settings, speed: list[dict], figs: dict, summary: dict) ->
     if good:
         ex = [r for r in good if "export" in r["stages"]]
         if ex:
-            L += ["Export, per file (seconds, MB): " + "; ".join(
-                f"{r['frames']:,} frames: " + ", ".join(f"{k} {v['seconds']:.2f} s / {v['mb']:.1f} MB"
-                                                         for k, v in r["stages"]["export"]["files"].items()) for r in ex), ""]
+            def one_file(k, v):
+                val = v.get("validator")
+                check = "" if val is None else (f", Khronos validator {val['errors']} errors, {val['warnings']} warnings"
+                                                if "errors" in val else f", validator not run: {val['skipped']}")
+                return f"{k} {v['seconds']:.2f} s / {v['mb']:.1f} MB{check}"
+
+            L += ["Export, each file written on its own, one after the other (seconds, MB; the export's time "
+                  "above is the files written as `celproxy solve` writes them): " + "; ".join(
+                      f"{r['frames']:,} frames: " + ", ".join(one_file(k, v) for k, v in r["stages"]["export"]["files"].items())
+                      for r in ex), ""]
         figs["speed.png"] = fig.speed_plot(good, list(STAGES))
         L += [_img("speed.png", "time per stage against the frame count"), ""]
         L += _growth(good)

@@ -21,8 +21,10 @@ Stages and their baselines (the ones the level issues name):
 - level 3, skeleton (the modified pose x^m, the closed form in a 20-dimensional PCA subspace, then joint
   angles) — exact bone
   lengths by scipy's least_squares frame by frame, in the full space (``bench_skeleton.py``);
-- export (proxy.json, proxy.glb, proxy.usdc, skeleton.bvh, skeleton.glb) — the same arrays written raw
-  with ``numpy.savez`` (the floor of writing the numbers at all).
+- export (proxy.json, proxy.glb, proxy.usdc, skeleton.bvh, skeleton.glb, written as ``celproxy solve``
+  writes them: from 4,000 frames on the USD stage in a child process beside the others) — the same
+  arrays written raw with ``numpy.savez`` (the floor of writing the numbers at all); each file is also
+  timed on its own, one after the other (``files``).
 
 A baseline whose cost is linear in the frames is measured on at most ``--baseline-frames`` frames (the
 level-3 one, about a second per frame, on a twentieth of that) and scaled to the full count (said so in
@@ -181,6 +183,7 @@ def _quads(x, names, radius_px: float = 8.0) -> dict:
 
 def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     """Time every stage for F drawn frames (and its baseline); the process's peak memory after each."""
+    from ..config import OUTPUT_RULES
     from ..core.camera import view_rotation
     from ..core.view import facing_yaw, world_azimuth
     from ..io.mocap import read_clip
@@ -295,6 +298,7 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
 
     # --- export
     from ..io.bvh import write_bvh
+    from ..io.exports import write_exports
     from ..io.gltf import write_proxy_glb
     from ..io.gltf_skin import write_skeleton_glb
     from ..io.proxy_json import write_proxy
@@ -305,6 +309,13 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     files = {}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
+        # as `celproxy solve` writes them (the USD stage in a child process for a long sequence)
+        (tmp / "solve").mkdir()
+        t0 = time.perf_counter()
+        write_proxy(proxy, tmp / "solve" / "proxy.json", prior_file="prior.bvh", view={})
+        write_exports(proxy, motion, tmp / "solve")
+        t_exp = time.perf_counter() - t0
+        # each file on its own, one after the other (for the per-file times and sizes)
         writers = (("proxy.json", lambda p: write_proxy(proxy, p, prior_file="prior.bvh", view={})),
                    ("proxy.glb", lambda p: write_proxy_glb(proxy, p)),
                    ("proxy.usdc", lambda p: write_proxy_usd(proxy, p)),
@@ -314,15 +325,37 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
             t0 = time.perf_counter()
             fn(tmp / name)
             files[name] = {"seconds": time.perf_counter() - t0, "mb": (tmp / name).stat().st_size / 1e6}
+        if F >= LARGE:
+            for name in ("proxy.glb", "skeleton.glb"):
+                files[name]["validator"] = khronos_validator(tmp / name)
         t0 = time.perf_counter()
         np.savez(tmp / "raw.npz", points=ap.points, radii=np.stack([v.radius for v in vols[0]]), K=true_cam.K,
                  R=true_cam.R, t=true_cam.t, rot=motion.rotations, root=motion.root_translation)
         t_raw = time.perf_counter() - t0
-    t_exp = sum(f["seconds"] for f in files.values())
-    stage("export", t_exp, t_raw, "numpy.savez of the same arrays", "", files=files)
+    aside = F >= OUTPUT_RULES.usd_aside_frames
+    stage("export", t_exp, t_raw, "numpy.savez of the same arrays",
+          "the USD stage in a child process, beside the others" if aside else "", files=files,
+          files_serial_s=sum(f["seconds"] for f in files.values()))
     # a slower format is the "ratio" < 1 here: the baseline is the floor, not a competitor
     row["rss_end_mb"] = _rss_mb()
     return row
+
+
+def khronos_validator(path: Path) -> dict:
+    """The Khronos glTF validator's counts for ``path`` ({"errors", "warnings"}), or {"skipped": why}
+    (it runs from the repository's ``tests/gltf_validate.mjs`` with node and ``npm ci``'s node_modules)."""
+    import shutil
+
+    root = Path(__file__).resolve().parents[3]
+    script = root / "tests" / "gltf_validate.mjs"
+    node = shutil.which("node")
+    if node is None or not script.exists() or not (root / "node_modules" / "gltf-validator").exists():
+        return {"skipped": "node, tests/gltf_validate.mjs or node_modules/gltf-validator missing"}
+    res = subprocess.run([node, str(script), str(path)], capture_output=True, text=True, timeout=300, cwd=root)
+    if res.returncode != 0:
+        return {"skipped": (res.stderr.strip().splitlines() or [f"exit {res.returncode}"])[-1]}
+    rep = json.loads(res.stdout)
+    return {"errors": rep["numErrors"], "warnings": rep["numWarnings"]}
 
 
 def _one(F: int, data_dir: Path, baseline_frames: int, timeout: float | None) -> dict:

@@ -82,7 +82,7 @@ def camera_to_dict(cam: Camera) -> dict:
         "image_size": list(cam.image_size),
         "frames": [
             {"K": K, "R": R, "t": t}
-            for K, R, t in zip(np.round(cam.K, 6).tolist(), np.round(cam.R, 9).tolist(), np.round(cam.t, 6).tolist())
+            for K, R, t in zip(np.round(cam.K, 6), np.round(cam.R, 9), np.round(cam.t, 6))
         ],
     }
 

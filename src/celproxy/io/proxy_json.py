@@ -21,17 +21,17 @@ VERSIONS = (1,)
 
 
 def _nullable(a: np.ndarray, decimals: int = 6):
-    """Nested lists with None in place of each last-axis row that holds a NaN."""
-    a = np.asarray(a, float)
+    """``a`` rounded, for :func:`~celproxy.io.atomic.dumps_json`, with None in place of each last-axis
+    row that holds a NaN: an array where there is none (written by orjson), nested lists where there is."""
+    a = np.round(np.asarray(a, float), decimals)
+    bad = np.isnan(a).any(axis=-1)
     if a.ndim == 1:
-        return None if np.isnan(a).any() else np.round(a, decimals).tolist()
-    out = np.round(a, decimals).tolist()
-    for idx in np.argwhere(np.isnan(a).any(axis=-1)):
-        row = out
-        for i in idx[:-1]:
-            row = row[i]
-        row[idx[-1]] = None
-    return out
+        return None if bad else a
+    if not bad.any():
+        return a
+    if a.ndim == 2:
+        return [None if b else row for row, b in zip(a.tolist(), bad)]
+    return [_nullable(sub, decimals) for sub in a]
 
 
 def proxy_to_dict(proxy, *, prior_file: str, view: dict, prior_search: dict | None = None) -> dict:
@@ -45,15 +45,15 @@ def proxy_to_dict(proxy, *, prior_file: str, view: dict, prior_search: dict | No
         "image_size": list(proxy.image_size),
         "cameras": camera_to_dict(proxy.camera),
         "prior": prior_file,
-        "prior_frames": np.asarray(proxy.prior_frames).tolist(),
+        "prior_frames": np.asarray(proxy.prior_frames),
         "view": view,
         "points": _nullable(proxy.points),
-        "filled": proxy.filled.astype(bool).tolist(),
+        "filled": proxy.filled.astype(bool),
         "volumes": [
-            {"name": v.name, "from": v.start, "to": v.end, "radius": np.round(v.radius, 5).tolist(), "source": list(v.source)}
+            {"name": v.name, "from": v.start, "to": v.end, "radius": np.round(v.radius, 5), "source": list(v.source)}
             for v in proxy.volumes
         ],
-        "spheres": [{"at": s.marker, "radius": np.round(s.radius, 5).tolist()} for s in proxy.spheres],
+        "spheres": [{"at": s.marker, "radius": np.round(s.radius, 5)} for s in proxy.spheres],
         "skeleton": proxy.skeleton,
     }
     if prior_search is not None:
