@@ -457,7 +457,8 @@ def test_static_camera_and_zero_radius(tmp_path, proxy, writer, name):
 
 def test_blender_imports_the_usdc_volumes_where_they_are(proxy, tmp_path):
     """Blender's own USD importer (4.5) reads proxy.usdc: each tapered cylinder's ends on its markers
-    with radii r₁, r₂, and each marker where it is, in every frame."""
+    with radii r₁, r₂, each marker where it is, and the sphere (its centre composed from its marker by
+    an internal reference) on its marker with its radius, in every frame."""
     need_blender()
     import json
     import subprocess
@@ -483,6 +484,9 @@ def test_blender_imports_the_usdc_volumes_where_they_are(proxy, tmp_path):
         assert bottom.any() and top.any() and (bottom | top).all()
         assert dist[bottom].max() == pytest.approx(r[k, 0], abs=1e-4)
         assert dist[top].max() == pytest.approx(r[k, 1], abs=1e-4)
+        (sphere,) = [np.array(v) for name, v in row.items() if name.startswith("l_elbow") and len(v) > 1]
+        np.testing.assert_allclose(sphere.mean(axis=0), a[k], atol=1e-4)
+        np.testing.assert_allclose(np.linalg.norm(sphere - a[k], axis=1).max(), proxy.spheres[0].radius[k], atol=1e-4)
 
 
 # ------------------------------------------------------------------------------- written aside

@@ -12,7 +12,8 @@ change over the frames has a default value instead. Prims (defaultPrim ``/proxy`
   translate op (double3, the axis midpoint) and an orient op (quatf, +Y onto the axis) per frame,
   ``height`` (the axis length), ``radiusBottom`` (r₁, at the start marker) and ``radiusTop`` (r₂, at
   the end marker), metres; plus ``celproxy:start`` and ``celproxy:end`` (strings, the markers).
-- ``/proxy/spheres/<marker>``: Sphere, a translate op and ``radius`` per frame.
+- ``/proxy/spheres/<marker>``: Sphere, ``radius`` per frame; its translate op is its marker's,
+  composed from ``/proxy/markers/<marker>`` by an internal reference (the samples are stored once).
 - ``/proxy/camera``: Camera with a 36 mm horizontal aperture: focalLength = f_x / w · 36,
   verticalAperture = focalLength · h / f_y, horizontal/verticalApertureOffset for the principal point
   ((w/2 − c_x) · 36 / w and (c_y − h/2) · verticalAperture / h; USD's +Y is up, OpenCV's y down),
@@ -23,7 +24,7 @@ The root layer's customLayerData holds {"generator": "celproxy", "fps", "markers
 
 Speed: the time samples are set on the layer (``Sdf.Layer.SetTimeSample``) inside one
 ``Sdf.ChangeBlock``, from Vt arrays built from numpy in one call each; usd-core's Python API has no
-call that sets a whole time-sample map at once, so one call per sample (about 1 µs) is the floor.
+call that sets a whole time-sample map at once, so one call per sample (about 0.9 µs) is the floor.
 """
 
 from __future__ import annotations
@@ -136,8 +137,10 @@ def build_proxy_stage(proxy: Proxy) -> Usd.Stage:
     samples = _Samples(layer)
     taken: set[str] = set()
     UsdGeom.Scope.Define(stage, "/proxy/markers")
+    marker_path: dict[str, str] = {}
     for name, p in tr.markers.items():
-        xf = UsdGeom.Xform.Define(stage, f"/proxy/markers/{_name(name, taken)}")
+        marker_path[name] = f"/proxy/markers/{_name(name, taken)}"
+        xf = UsdGeom.Xform.Define(stage, marker_path[name])
         samples.set(xf.AddTranslateOp().GetAttr(), Vt.Vec3dArray.FromNumpy(p))
 
     if tr.volumes:
@@ -162,7 +165,9 @@ def build_proxy_stage(proxy: Proxy) -> Usd.Stage:
         UsdGeom.Scope.Define(stage, "/proxy/spheres")
         for s in tr.spheres:
             sph = UsdGeom.Sphere.Define(stage, f"/proxy/spheres/{_name(s.marker, taken)}")
-            samples.set(sph.AddTranslateOp().GetAttr(), Vt.Vec3dArray.FromNumpy(s.center))
+            # its centre is its marker's: the marker prim's translate op, composed in by an internal
+            # reference (the samples are stored once; a sixth of the stage's samples at 20 markers)
+            sph.GetPrim().GetReferences().AddInternalReference(Sdf.Path(marker_path[s.marker]))
             samples.scalars(sph.CreateRadiusAttr(), s.radius)
 
     cam = tr.camera

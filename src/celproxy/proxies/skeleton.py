@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..config import SKELETON_WEIGHTS, SkeletonWeights
+from ..config import FRAME_BLOCK, SKELETON_WEIGHTS, SkeletonWeights
 from ..core.camera import view_rotation
 from ..core.markers import LIMBS, ResolvedProfile
 from ..core.motion import Motion
@@ -125,23 +125,29 @@ def solve_skeleton_markers(
     Vm = V.reshape(M, 3, P_dims)
     RV = np.einsum("ij,mjp->mip", R2, Vm).reshape(2 * M, P_dims)  # A_in V / u: (2M, P)
     const = (u ** 2) * RV.T @ RV + (w ** 2) * V.T @ V  # (P, P)
-    b_in = (xm - (pel @ R2.T)[:, None]).reshape(F, -1)  # (F, 2M), without u
-    r_in = b_in - np.einsum("ij,mj->mi", R2, mu.reshape(M, 3)).reshape(-1)  # b_in − A_in μ / u
-    rhs = (u ** 2) * r_in @ RV + (w ** 2) * (rel_prior.reshape(F, -1) - mu) @ V  # (F, P)
-    rows, targets = [], []
-    for a, c in pairs:
-        L = lengths[(a, c)]
-        d = prior[:, a] - prior[:, c]  # (F, 3)
-        s_ = weights.bone / (2 * max(L, 1e-6))
-        rows.append(2 * s_ * d @ (Vm[a] - Vm[c]))  # (F, P): this bone's row of A V
-        targets.append(s_ * (L ** 2 + (d * d).sum(-1)) - 2 * s_ * (d * (mu[3 * a:3 * a + 3] - mu[3 * c:3 * c + 3])).sum(-1))
-    lhs = np.broadcast_to(const, (F, P_dims, P_dims)).copy()
-    if pairs:
-        B, T = np.stack(rows, axis=1), np.stack(targets, axis=1)  # (F, bones, P), (F, bones)
-        lhs += np.swapaxes(B, 1, 2) @ B
-        rhs += np.einsum("fbp,fb->fp", B, T)
-    coef = np.linalg.solve(lhs, rhs[..., None])[..., 0]
-    X = (mu + coef @ V.T).reshape(F, M, 3) + pel[:, None]
+    mu_in = np.einsum("ij,mj->mi", R2, mu.reshape(M, 3)).reshape(-1)  # A_in μ / u
+    s_ = {ac: weights.bone / (2 * max(L, 1e-6)) for ac, L in lengths.items()}
+    dV = {(a, c): Vm[a] - Vm[c] for a, c in pairs}
+    dmu = {(a, c): mu[3 * a:3 * a + 3] - mu[3 * c:3 * c + 3] for a, c in pairs}
+    X = np.empty((F, M, 3))
+    for lo in range(0, F, FRAME_BLOCK):  # the frames are independent: blocks that stay in cache
+        sl = slice(lo, min(lo + FRAME_BLOCK, F))
+        n = sl.stop - sl.start
+        b_in = (xm[sl] - (pel[sl] @ R2.T)[:, None]).reshape(n, -1)  # (n, 2M), without u
+        rhs = (u ** 2) * (b_in - mu_in) @ RV + (w ** 2) * (rel_prior[sl].reshape(n, -1) - mu) @ V  # (n, P)
+        lhs = np.broadcast_to(const, (n, P_dims, P_dims)).copy()
+        if pairs:
+            rows, targets = [], []
+            for a, c in pairs:
+                L, k = lengths[(a, c)], s_[(a, c)]
+                d = prior[sl, a] - prior[sl, c]  # (n, 3)
+                rows.append(2 * k * d @ dV[(a, c)])  # (n, P): this bone's row of A V
+                targets.append(k * (L ** 2 + (d * d).sum(-1)) - 2 * k * (d * dmu[(a, c)]).sum(-1))
+            B, T = np.stack(rows, axis=1), np.stack(targets, axis=1)  # (n, bones, P), (n, bones)
+            lhs += np.swapaxes(B, 1, 2) @ B
+            rhs += np.einsum("fbp,fb->fp", B, T)
+        coef = np.linalg.solve(lhs, rhs[..., None])[..., 0]
+        X[sl] = (mu + coef @ V.T).reshape(n, M, 3) + pel[sl, None]
     return X
 
 
@@ -206,7 +212,19 @@ def markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, 
         about each bone and every joint without a marker
     profile : which joint carries each marker; names : (M,) the columns of ``markers``
     markers : (F, M, 3) float, metres, in the prior's world
+
+    Each frame's rotations are its own: computed in blocks of FRAME_BLOCK frames (in cache).
     """
+    F = base.n_frames
+    if F <= FRAME_BLOCK:
+        return _markers_to_motion(base, profile, names, markers)
+    rot = np.concatenate([_markers_to_motion(base.slice(lo, lo + FRAME_BLOCK), profile, names,
+                                             markers[lo:lo + FRAME_BLOCK]).rotations for lo in range(0, F, FRAME_BLOCK)])
+    return Motion(base.fps, base.skeleton, base.root_translation, rot, base.joint_translations)
+
+
+def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, ...], markers: np.ndarray) -> Motion:
+    """:func:`markers_to_motion` of one block of frames."""
     skel = base.skeleton
     F, J = base.rotations.shape[:2]
     joint_of = {profile.joint_of(m): k for k, m in enumerate(names) if m in profile.markers}
