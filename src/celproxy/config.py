@@ -238,6 +238,28 @@ class SkeletonWeights:
     prior: float = 0.3
     bone: float = 3.0
     pca_dims: int | None = 20
+    #: Follow the drawing (celproxy.proxies.drawn_skeleton: bone lengths from the drawing, every marker
+    #: on its drawn ray, planted feet); False: the paper's closed form on x^m with the prior's lengths.
+    follow_drawing: bool = True
+    #: ... its rows (metres): a drawn marker's distance from its ray; its offset along the ray from the
+    #: level-1 depth (and an undrawn marker's from its level-1 point); the root-relative pose from the
+    #: prior's; a planted foot's move between two contact frames
+    ray: float = 1.0
+    depth: float = 0.3
+    pose: float = 0.05
+    contact: float = 10.0
+    #: times the bone rows are linearised about the current solution and the system solved again
+    bone_iterations: int = 6
+    #: the quantile, over the frames, of a limb's level-1 length taken for its bone: a painted limb's
+    #: drawn length varies from frame to frame; a bone longer than it is drawn can turn in depth to
+    #: match it, one shorter cannot
+    length_quantile: float = 0.5
+    #: left and right limbs share one length unless the drawing's differ by more than this fraction
+    asymmetry: float = 0.15
+    #: a foot marker is planted where the prior's is within this height (m) of its lowest and slower
+    #: than this speed (m/s)
+    contact_height: float = 0.05
+    contact_speed: float = 0.15
 
 
 SKELETON_WEIGHTS = SkeletonWeights()

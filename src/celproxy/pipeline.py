@@ -29,17 +29,20 @@ from .core.drawing import DrawnSequence
 from .core.markers import LIMBS, ResolvedProfile, mirror_name
 from .core.motion import Motion, mirror_motion
 from .core.rotations import rotation_y
+from .core.skeleton import Skeleton
 from .errors import InputError
 from .prior.descriptor import retarget_upper_body
 from .prior.register import Registration, fit_under_camera
 from .prior.timewarp import TimeWarp, sample_prior, time_warp
 from .prior.view import ViewEstimate, reflect_prior, search_view
+from .proxies.drawn_skeleton import drawing_bone_lengths, foot_contacts, solve_markers_on_rays
 from .proxies.model import Proxy
 from .proxies.points import solve_attachment_points
 from .proxies.scan import scan_limbs
 from .proxies.skeleton import (
     SkeletonResult,
     bone_lengths,
+    marker_segments,
     markers_to_motion,
     pca_subspace,
     place,
@@ -429,7 +432,7 @@ def solve_proxy(
     skeleton = None
     if "skeleton" in levels:
         skeleton = solve_skeleton(alignment, prior_motion, prior_profile, prior_markers, drawing.fps, pca_sets,
-                                  settings.skeleton)
+                                  settings.skeleton, drawn=drawn, points=ap.points)
         if skeleton.subspace.note:
             warnings.append(skeleton.subspace.note)
     points = ap.points.copy()
@@ -443,8 +446,14 @@ def solve_proxy(
 
 def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profile: ResolvedProfile,
                    prior_markers: np.ndarray, fps: float, pca_sets=(),
-                   weights: SkeletonWeights = SKELETON_WEIGHTS) -> SkeletonResult:
-    """Level 3 (paper §3.4.3): the closed-form markers in the PCA subspace, then joint angles.
+                   weights: SkeletonWeights = SKELETON_WEIGHTS, *, drawn: np.ndarray | None = None,
+                   points: np.ndarray | None = None) -> SkeletonResult:
+    """Level 3: the closed-form markers in the PCA subspace, then joint angles.
+
+    With ``drawn`` (F, M, 2) and the level-1 ``points`` (F, M, 3), and ``weights.follow_drawing``: the
+    skeleton in the drawing's proportions, every marker on its drawn ray, the feet planted
+    (:mod:`celproxy.proxies.drawn_skeleton`); else the paper's closed form on x^m (§3.4.3) with the
+    prior's bone lengths.
 
     prior_markers : (N, M, 3) the prior clip's markers in ``alignment.markers`` columns (unmirrored).
     fps : the drawing's frame rate (the skeleton's).
@@ -466,19 +475,65 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
     times = alignment.warp.prior_times
     X_prior = sample_prior(prior, times)
     lengths = bone_lengths(prior, names)
-    sub = pca_subspace([prior] + list(pca_sets), names.index("pelvis"), weights.pca_dims)
-    solved = solve_skeleton_markers(alignment.modified_pose, X_prior, alignment.view, names, lengths, sub, weights)
+    root = names.index("pelvis")
+    sub = pca_subspace([prior] + list(pca_sets), root, weights.pca_dims)
     base = sample_motion(prior_motion, times, fps)
-    motion = markers_to_motion(base, prior_profile, joint_names, solved)
-    if alignment.registration is not None:
-        reg = alignment.registration
-        offsets = reg.frame_offsets()
-        motion = place(motion, reg.yaw, reg.centre, offsets, reg.scale)
-        R = rotation_y(np.radians(reg.yaw))
-        solved = reg.scale * (solved - reg.centre) @ R.T + reg.centre + offsets[:, None]
+    reg = alignment.registration
+    F = X_prior.shape[0]
+    yaw, centre, offsets, scale = (0.0, np.zeros(3), np.zeros((F, 3)), 1.0) if reg is None else (
+        reg.yaw, reg.centre, reg.frame_offsets(), reg.scale)
+    R = rotation_y(np.radians(yaw))
+    follow = weights.follow_drawing and drawn is not None and points is not None
+    drawn_lengths = contacts = None
+    if follow:
+        contacts = foot_contacts(prior, prior_motion.fps, times, names, weights)
+        segments = marker_segments(prior_motion.skeleton, prior_profile, joint_names)
+        lengths = {(a, c): float(np.linalg.norm(prior[:, a] - prior[:, c], axis=-1).mean()) for a, c in segments}
+        drawn_lengths = drawing_bone_lengths(points, drawn, names, segments, {k: scale * v for k, v in lengths.items()},
+                                             weights)
+        solved = solve_markers_on_rays(drawn, alignment.camera, points, alignment.prior_points, root,
+                                       drawn_lengths.lengths, contacts, weights)
+        solved_prior_world = ((solved - centre - offsets[:, None]) / scale) @ R + centre
+        base = _in_proportions(base, prior_profile, joint_names,
+                               {k: v / scale / max(lengths[k], 1e-9) for k, v in drawn_lengths.lengths.items()})
+        motion = markers_to_motion(base, prior_profile, joint_names, solved_prior_world)
+        # the root's path: per frame the translation that best carries the joints onto the solved
+        # markers, the planted feet weighted as in the solve (the joint angles leave a small gap)
+        fk = motion.markers(ResolvedProfile(prior_profile.profile, joint_names,
+                                            tuple(prior_profile.joint_of(m) for m in joint_names)))
+        wgt = np.where(contacts >= 0, weights.contact ** 2, weights.ray ** 2)[..., None]
+        shift = (wgt * (solved_prior_world - fk)).sum(axis=1) / wgt.sum(axis=1)
+        motion = replace(motion, root_translation=motion.root_translation + shift)
+    else:
+        solved = solve_skeleton_markers(alignment.modified_pose, X_prior, alignment.view, names, lengths, sub, weights)
+        motion = markers_to_motion(base, prior_profile, joint_names, solved)
+        if reg is not None:
+            solved = scale * (solved - centre) @ R.T + centre + offsets[:, None]
+    if reg is not None:
+        motion = place(motion, yaw, centre, offsets, scale)
     fk = motion.markers(ResolvedProfile(prior_profile.profile, joint_names,
                                         tuple(prior_profile.joint_of(m) for m in joint_names)))
-    return SkeletonResult(motion, fk, solved, sub)
+    return SkeletonResult(motion, fk, solved, sub, drawn_lengths, contacts)
+
+
+def _in_proportions(base: Motion, profile: ResolvedProfile, joint_names: tuple[str, ...],
+                    factors: dict[tuple[int, int], float]) -> Motion:
+    """``base`` with each limb's bones scaled by its factor {(a, c): L_drawn / L_prior} (marker columns
+    of ``joint_names``): every offset on the hierarchy's path from joint a's joint down to c's (a limb
+    whose end is not below its start, such as a shoulder seen from the neck, keeps its bones)."""
+    skel = base.skeleton
+    k = np.ones(skel.n_joints)
+    for (a, c), f in factors.items():
+        ja, jc = profile.joint_of(joint_names[a]), profile.joint_of(joint_names[c])
+        path, j = [], jc
+        while j >= 0 and j != ja:
+            path.append(j)
+            j = int(skel.parents[j])
+        if j == ja and path:
+            k[path] = f
+    jt = None if base.joint_translations is None else base.joint_translations * k[None, :, None]
+    return Motion(base.fps, Skeleton(skel.names, skel.parents, skel.offsets * k[:, None], skel.end_sites),
+                  base.root_translation, base.rotations, jt)
 
 
 def _limb_quads(drawing, names, images, masks, warnings,

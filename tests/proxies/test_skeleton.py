@@ -57,10 +57,11 @@ def test_bone_lengths_fixed(scene, truth_clip):
     assert m.fps == scene.drawing.fps and m.n_frames == scene.drawing.n_frames
 
 
-def test_pose_descriptor_helps_the_upper_body(scene):
-    """Fig. 22: prior = a walk by another actor; upper-body error falls below the prior's, lower stays."""
+def _fig22(scene, **kw):
+    """Prior = a walk by another actor: per-marker root-relative RMS (m) of the prior and of level 3,
+    and the upper- and lower-body columns."""
     other = read_clip(MOCAP / "cmu-cc" / "cmu_07_12_brisk_walk.bvh")
-    al, res = level3(scene, other)
+    al, res = level3(scene, other, **kw)
     names = al.markers
     p = names.index("pelvis")
 
@@ -74,8 +75,30 @@ def test_pose_descriptor_helps_the_upper_body(scene):
         print(f"{m:12s} {a * 100:7.2f} {b * 100:7.2f}  {'upper' if m in UPPER_BODY else 'lower' if m in LOWER_BODY else ''}")
     up = [i for i, m in enumerate(names) if m in UPPER_BODY]
     lo = [i for i, m in enumerate(names) if m in LOWER_BODY]
+    return prior_err, proxy_err, up, lo, res
+
+
+def test_level3_follows_the_drawing_above_and_below_the_waist(scene):
+    """Fig. 22, beyond the paper: with the drawing's bone lengths and every marker on its drawn ray,
+    both the upper and the lower body come out better than the prior's."""
+    prior_err, proxy_err, up, lo, res = _fig22(scene)
+    assert proxy_err[up].mean() < 0.8 * prior_err[up].mean()
+    assert proxy_err[lo].mean() < 0.8 * prior_err[lo].mean()
+    assert res.skeleton.lengths is not None and (res.skeleton.contacts >= 0).any()
+
+
+def test_pose_descriptor_helps_the_upper_body(scene):
+    """Fig. 22 as in the paper (follow_drawing off: x^m and the prior's lengths): the upper-body error
+    falls below the prior's, the lower body stays the prior's."""
+    from dataclasses import replace
+
+    from celproxy.config import SETTINGS
+
+    paper = replace(SETTINGS, skeleton=replace(SETTINGS.skeleton, follow_drawing=False))
+    prior_err, proxy_err, up, lo, res = _fig22(scene, settings=paper)
     assert proxy_err[up].mean() < 0.8 * prior_err[up].mean()
     assert abs(proxy_err[lo].mean() - prior_err[lo].mean()) < 0.25 * prior_err[lo].mean()
+    assert res.skeleton.lengths is None
 
 
 def test_pca_set_too_small_says_so(truth_clip):
@@ -100,3 +123,136 @@ def test_solve_cli_writes_the_skeleton(sample_dir, tmp_path):
     m, info = read_bvh(out / "skeleton.bvh")
     assert m.n_frames == 48 and info.units == "m"
     assert (out / "skeleton.glb").stat().st_size > 1000
+
+
+def test_tree_elimination_is_the_dense_solve():
+    """The leaves-first block elimination of the drawing-fitted solve gives the dense system's solution."""
+    from celproxy.proxies.drawn_skeleton import _post_order, _solve_tree
+
+    rng = np.random.default_rng(3)
+    F, M, root = 4, 6, 0
+    parent = {1: 0, 2: 1, 3: 1, 4: 0, 5: 4}  # a tree below the root, every marker also tied to the root
+    H = np.zeros((F, 3 * M, 3 * M))
+    Hd, Hp, Hr = np.zeros((F, M, 3, 3)), np.zeros((F, M, 3, 3)), np.zeros((F, M, 3, 3))
+
+    def block(i, j, B):
+        H[:, 3 * i:3 * i + 3, 3 * j:3 * j + 3] += B
+        if i != j:
+            H[:, 3 * j:3 * j + 3, 3 * i:3 * i + 3] += np.swapaxes(B, -1, -2)
+
+    for j in range(M):
+        A = rng.normal(size=(F, 3, 3))
+        D = A @ np.swapaxes(A, -1, -2) + 10 * np.eye(3)
+        Hd[:, j] += D
+        block(j, j, D)
+    for j in range(1, M):
+        B = rng.normal(size=(F, 3, 3))
+        Hr[:, j] = B
+        block(j, root, B)
+        if parent[j] != root:
+            B = rng.normal(size=(F, 3, 3))
+            Hp[:, j] = B
+            block(j, parent[j], B)
+    g = rng.normal(size=(F, M, 3))
+    X = _solve_tree(Hd, Hp, Hr, g, _post_order(M, root, parent), parent, root)
+    dense = np.linalg.solve(H, g.reshape(F, -1, 1))[..., 0].reshape(F, M, 3)
+    np.testing.assert_allclose(X, dense, rtol=1e-9, atol=1e-9)
+
+
+def test_planted_feet_hold_still(scene):
+    """Contacts from the prior (another actor's walk): during them the skeleton's feet hold still in
+    the world (measured: 1.0 cm per frame at most, 0.2 cm on average, where the registered prior's
+    slide up to 5.4 cm; what is left is the joint angles' gap to the solved markers)."""
+    from celproxy.proxies.drawn_skeleton import foot_slide
+
+    other = read_clip(MOCAP / "cmu-cc" / "cmu_07_12_brisk_walk.bvh")
+    al, res = level3(scene, other)
+    sk = res.skeleton
+    slide = foot_slide(sk.markers, sk.contacts)
+    print("planted feet:", slide, "prior's:", foot_slide(al.prior_points, sk.contacts),
+          "level 1:", foot_slide(res.proxy.points, sk.contacts))
+    prior = foot_slide(al.prior_points, sk.contacts)
+    assert slide["pairs"] >= 10 and slide["max"] <= 0.015 and slide["mean"] <= 0.005
+    assert slide["max"] < 0.5 * prior["max"] and slide["mean"] < 0.5 * prior["mean"]
+
+
+def test_drawing_bone_lengths_pair_left_and_right_unless_they_differ():
+    from celproxy.proxies.drawn_skeleton import drawing_bone_lengths
+
+    names = ("pelvis", "l_knee", "r_knee")
+    F = 5
+    pts = np.zeros((F, 3, 3))
+    pts[:, 1, 1] = -np.linspace(0.48, 0.52, F)  # l thigh: median 0.50
+    pts[:, 2, 1] = -0.54  # r thigh 0.54: within 15 %
+    drawn = np.zeros((F, 3, 2))
+    drawn[0, 2] = np.nan  # a frame where the right knee is not drawn
+    out = drawing_bone_lengths(pts, drawn, names, [(0, 1), (0, 2)], {(0, 1): 1.0, (0, 2): 1.0})
+    assert out.lengths[(0, 1)] == out.lengths[(0, 2)] == pytest.approx(0.52)
+    assert out.frames == {(0, 1): 5, (0, 2): 4} and out.symmetric == ("pelvis-l_knee",)
+    pts[:, 2, 1] = -0.8  # clearly not symmetric: each keeps its own
+    out = drawing_bone_lengths(pts, drawn, names, [(0, 1), (0, 2)], {(0, 1): 1.0, (0, 2): 1.0})
+    assert out.lengths[(0, 1)] == pytest.approx(0.5) and out.lengths[(0, 2)] == pytest.approx(0.8)
+    assert out.symmetric == ()
+
+
+def test_drawing_fitted_markers_match_an_independent_least_squares(scene):
+    """The closed form (Newton bone rows, the tree elimination, the planted points alternated) reaches
+    the minimum that scipy's least_squares finds for the same objective written plainly: exact bone
+    residuals |X_a − X_c| − L, each contact run's planted point an unknown of its own."""
+    from scipy.optimize import least_squares
+
+    from celproxy.config import SKELETON_WEIGHTS as W
+    from celproxy.pipeline import align_prior
+    from celproxy.proxies.drawn_skeleton import solve_markers_on_rays
+    from celproxy.proxies.points import solve_attachment_points
+
+    other = read_clip(MOCAP / "cmu-cc" / "cmu_07_12_brisk_walk.bvh")
+    d = scene.drawing
+    al = align_prior(d, other.markers(), other.profile.markers, other.motion.fps, camera=scene.camera)
+    sl = slice(10, 22)  # 12 frames
+    names = al.markers
+    drawn = d.points[sl][:, [d.markers.index(m) for m in names]]
+    cam = al.camera.frames(d.n_frames)
+    cam = type(cam)(cam.K[sl], cam.R[sl], cam.t[sl], cam.image_size)
+    prior = al.prior_points[sl]
+    points = solve_attachment_points(drawn, cam, prior).points
+    root = names.index("pelvis")
+    segs = [(names.index(a), names.index(b)) for a, b in (("pelvis", "l_hip"), ("l_hip", "l_knee"), ("l_knee", "l_ankle"),
+                                                          ("pelvis", "r_hip"), ("r_hip", "r_knee"), ("r_knee", "r_ankle"))]
+    lengths = {(a, c): 1.05 * float(np.median(np.linalg.norm(points[:, a] - points[:, c], axis=-1))) for a, c in segs}
+    contacts = np.full(drawn.shape[:2], -1)
+    contacts[2:7, names.index("l_ankle")] = 0
+    from dataclasses import replace
+
+    weights = replace(W, bone_iterations=30)  # converged, to compare minima
+    X = solve_markers_on_rays(drawn, cam, points, prior, root, lengths, contacts, weights)
+
+    F, M = points.shape[:2]
+    C = cam.centers()
+    ray = np.einsum("fba,fmb->fma", cam.R, np.einsum("fab,fmb->fma", np.linalg.inv(cam.K),
+                                                   np.concatenate([drawn, np.ones((F, M, 1))], -1)))
+    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+    rho = prior - prior[:, root:root + 1]
+    foot = names.index("l_ankle")
+
+    def residuals(v):
+        Y, q = v[:-3].reshape(F, M, 3), v[-3:]
+        off = Y - C[:, None]
+        along = (off * ray).sum(-1)
+        perp = off - along[..., None] * ray
+        r = [weights.ray * perp.ravel(), weights.depth * ((Y - points) * ray).sum(-1).ravel()]
+        rel = Y - Y[:, root:root + 1]
+        r.append(weights.pose * np.delete(rel - rho, root, axis=1).ravel())
+        r += [weights.bone * (np.linalg.norm(Y[:, a] - Y[:, c], axis=-1) - L) for (a, c), L in lengths.items()]
+        r.append(weights.contact * (Y[contacts[:, foot] >= 0, foot] - q).ravel())
+        return np.concatenate(r)
+
+    q0 = X[contacts[:, foot] >= 0, foot].mean(axis=0)
+    ref = least_squares(residuals, np.concatenate([points.ravel(), points[contacts[:, foot] >= 0, foot].mean(0)]),
+                        method="lm", xtol=1e-12, ftol=1e-12, max_nfev=20000)
+    ours = np.concatenate([X.ravel(), q0])
+    cost_ours, cost_ref = 0.5 * np.sum(residuals(ours) ** 2), ref.cost
+    print(f"cost: ours {cost_ours:.6e}, least_squares {cost_ref:.6e}; markers differ by "
+          f"{np.abs(X - ref.x[:-3].reshape(F, M, 3)).max() * 1000:.3f} mm at most")
+    assert cost_ours <= cost_ref * (1 + 1e-6) + 1e-12
+    np.testing.assert_allclose(X, ref.x[:-3].reshape(F, M, 3), atol=1e-4)

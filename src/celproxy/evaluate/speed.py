@@ -18,9 +18,10 @@ Stages and their baselines (the ones the level issues name):
   (``bench_levels.py``; at 200 frames only: its cost grows with the cube of the frames);
 - level 2, collision volumes (vectorised back-projection) — the same back-projection frame by frame
   and limb by limb in Python;
-- level 3, skeleton (the modified pose x^m, the closed form in a 20-dimensional PCA subspace, then joint
-  angles) — exact bone
-  lengths by scipy's least_squares frame by frame, in the full space (``bench_skeleton.py``);
+- level 3, skeleton (as ``solve`` runs it: bone lengths from the drawing, the markers on the drawn rays
+  with the feet planted, then joint angles; the paper's closed form in a 20-dimensional PCA subspace is
+  timed beside it, ``paper_closed_form_s``) — exact bone lengths by scipy's least_squares frame by
+  frame, in the full space (``bench_skeleton.py``);
 - export (proxy.json, proxy.glb, proxy.usdc, skeleton.bvh, skeleton.glb, written as ``celproxy solve``
   writes them: from 4,000 frames on the USD stage in a child process beside the others) — the same
   arrays written raw with ``numpy.savez`` (the floor of writing the numbers at all); each file is also
@@ -276,25 +277,32 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     lengths = bone_lengths(prior, names)
     xm = retarget_upper_body(P @ R[:2].T, x, names, names)  # for the baseline (the timed run makes its own)
 
+    from ..pipeline import PriorAlignment, solve_skeleton
+
     def level3():
-        retarget_upper_body(P @ R[:2].T, x, names, names)  # the modified pose x^m, as solve computes it
+        # as `celproxy solve` runs it: the skeleton in the drawing's proportions on the drawn rays, feet
+        # planted (the prior's 3D points: the level-1 depth source, 2 cm off the truth)
+        xm_run = retarget_upper_body(P @ R[:2].T, x, names, names)  # x^m, as the alignment computes it
+        al = PriorAlignment(names, warp, view, False, None, true_cam, False, prior3, xm_run, np.zeros((F, len(names))))
+        return solve_skeleton(al, prior_motion, prior_clip.profile, prior, FPS, drawn=x, points=ap.points).motion
+
+    def paper_level3():
         sub = pca_subspace([prior], names.index("pelvis"), SKELETON_WEIGHTS.pca_dims)
         Xs = solve_skeleton_markers(xm, P, view, names, lengths, sub)
-        t_mid = time.perf_counter()
-        motion = markers_to_motion(sample_motion(prior_motion, warp.prior_times, FPS), prior_clip.profile, names, Xs)
-        return motion, time.perf_counter() - t_mid
+        return markers_to_motion(sample_motion(prior_motion, warp.prior_times, FPS), prior_clip.profile, names, Xs)
 
-    t3, (motion, t_angles) = best_of(level3, min(rep, 2))
+    t3, motion = best_of(level3, min(rep, 2))
+    t_paper, _ = best_of(paper_level3, min(rep, 2))
     if F < LARGE:
         n3 = max(1, min(F, baseline_frames // 20))  # about a second per frame: a few frames, evenly spread, scaled
         pick = np.unique(np.linspace(0, F - 1, n3).round().astype(int))
         tb, _ = best_of(lambda: exact_level3(xm[pick], P[pick], view, names, lengths), 1)
         stage("level 3", t3, tb * F / len(pick), "exact bones, least_squares per frame",
               f"measured on {len(pick)} frames spread over the sequence, x{F / len(pick):g}",
-              joint_angles_s=t_angles)
+              paper_closed_form_s=t_paper)
     else:
         stage("level 3", t3, None, "exact bones, least_squares per frame", "skipped at 20,000 frames (costly)",
-              joint_angles_s=t_angles)
+              paper_closed_form_s=t_paper)
 
     # --- export
     from ..io.bvh import write_bvh

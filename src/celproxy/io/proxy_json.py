@@ -185,7 +185,7 @@ def report_to_dict(result, *, view: dict) -> dict:
                       for k, m in enumerate(names)}
         per_frame = [_f(np.sqrt(np.nanmean(row ** 2))) if np.isfinite(row).any() else None for row in err]
     al = result.alignment
-    return {
+    doc = {
         "format": "celproxy.report",
         "version": 1,
         "frames": result.proxy.n_frames,
@@ -202,6 +202,36 @@ def report_to_dict(result, *, view: dict) -> dict:
         "volumes": len(result.proxy.volumes),
         "warnings": list(result.warnings),
     }
+    sk = result.skeleton
+    if sk is not None:
+        doc["skeleton"] = _skeleton_report(sk, result.proxy, al)
+    return doc
+
+
+def _skeleton_report(sk, proxy, al) -> dict:
+    """Level 3: per marker how far the skeleton reprojects from the drawing (RMS px over the drawn
+    frames) and from the level-1 point (metres); with the drawing's proportions also the bone lengths
+    and the planted feet (frames, and how far they move per frame beside the prior's own slide)."""
+    from ..proxies.drawn_skeleton import foot_slide
+
+    names = proxy.markers
+    cam = proxy.camera.frames(proxy.n_frames)
+    drawn_ok = ~np.isnan(proxy.points[..., 0]) & ~proxy.filled
+    e = np.linalg.norm(cam.project(sk.markers) - cam.project(proxy.points), axis=-1)  # level 1 is the drawing
+    gap = np.linalg.norm(sk.markers - proxy.points, axis=-1)
+    out = {"follows_drawing": sk.lengths is not None,
+           "per_marker": {m: {"rms_px": _f(np.sqrt(np.mean(e[drawn_ok[:, k], k] ** 2))) if drawn_ok[:, k].any() else None,
+                              "max_from_level1_m": _f(np.nanmax(gap[:, k])) if np.isfinite(gap[:, k]).any() else None}
+                          for k, m in enumerate(names)}}
+    if sk.lengths is not None:
+        out["bone_lengths_m"] = {f"{names[a]}-{names[c]}": _f(v) for (a, c), v in sk.lengths.lengths.items()}
+        out["bone_lengths_paired"] = list(sk.lengths.symmetric)
+        s, p = foot_slide(sk.markers, sk.contacts), foot_slide(al.prior_points, sk.contacts)
+        planted = sk.contacts >= 0
+        out["contacts"] = {"frames": {names[j]: int(planted[:, j].sum()) for j in range(len(names)) if planted[:, j].any()},
+                           "slide_max_m": _f(s["max"]), "slide_mean_m": _f(s["mean"]),
+                           "prior_slide_max_m": _f(p["max"]), "prior_slide_mean_m": _f(p["mean"])}
+    return out
 
 
 def _f(x) -> float:

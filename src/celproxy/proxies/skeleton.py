@@ -33,7 +33,7 @@ from ..core.sampling import frame_weights, sample_frames
 from ..errors import EstimationError
 
 __all__ = ["Subspace", "pca_subspace", "bone_lengths", "solve_skeleton_markers", "sample_motion",
-           "markers_to_motion", "SkeletonResult", "place"]
+           "markers_to_motion", "SkeletonResult", "place", "marker_segments"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -180,6 +180,13 @@ def _next_markers(parents: np.ndarray, marker_joints: dict[int, int]) -> dict[in
     return out
 
 
+def marker_segments(skeleton, profile: ResolvedProfile, names: tuple[str, ...]) -> list[tuple[int, int]]:
+    """The rig's segments between markers, (a, c) columns of ``names``: each marker's joint and the
+    next marker joints below it (no other marker joint between)."""
+    joint_of = {profile.joint_of(m): k for k, m in enumerate(names) if m in profile.markers}
+    return [(joint_of[j], joint_of[c]) for j, kids in _next_markers(skeleton.parents, joint_of).items() for c in kids]
+
+
 def _align(v: np.ndarray, u: np.ndarray) -> np.ndarray:
     """(F, 3, 3) rotations taking the directions v (F, K, 3) onto u (F, K, 3): least rotation when
     K = 1, else the Kabsch rotation of the unit directions."""
@@ -276,6 +283,11 @@ class SkeletonResult:
     markers: np.ndarray
     solved: np.ndarray
     subspace: Subspace
+    #: the bone lengths fitted to the drawing and the planted feet (F, M) int (each frame's contact,
+    #: −1 where not planted; celproxy.proxies.drawn_skeleton.foot_contacts), when it followed the
+    #: drawing (celproxy.proxies.drawn_skeleton); None for the paper's closed form
+    lengths: object | None = None
+    contacts: np.ndarray | None = None
 
 
 def place(motion: Motion, yaw_deg: float, centre: np.ndarray, offsets: np.ndarray, scale: float = 1.0) -> Motion:
