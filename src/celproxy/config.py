@@ -249,7 +249,7 @@ class SkeletonWeights:
     pose: float = 0.05
     contact: float = 10.0
     #: times the bone rows are linearised about the current solution and the system solved again
-    bone_iterations: int = 6
+    bone_iterations: int = 4
     #: the quantile, over the frames, of a limb's level-1 length taken for its bone: a painted limb's
     #: drawn length varies from frame to frame; a bone longer than it is drawn can turn in depth to
     #: match it, one shorter cannot

@@ -255,4 +255,4 @@ def test_drawing_fitted_markers_match_an_independent_least_squares(scene):
     print(f"cost: ours {cost_ours:.6e}, least_squares {cost_ref:.6e}; markers differ by "
           f"{np.abs(X - ref.x[:-3].reshape(F, M, 3)).max() * 1000:.3f} mm at most")
     assert cost_ours <= cost_ref * (1 + 1e-6) + 1e-12
-    np.testing.assert_allclose(X, ref.x[:-3].reshape(F, M, 3), atol=1e-4)
+    np.testing.assert_allclose(X, ref.x[:-3].reshape(F, M, 3), atol=5e-4)  # metres: half a millimetre

@@ -166,8 +166,7 @@ def _run_case(case: Case, data_dir: str) -> dict:
     dims = case.pca_dims or (SKELETON_WEIGHTS.pca_dims,)
     t0 = time.perf_counter()
     res = solve_proxy(drawing, al, levels=("points", "skeleton"), prior_motion=clip.motion, prior_profile=clip.profile,
-                      prior_markers=prior_markers,
-                      settings=replace(SETTINGS, skeleton=replace(SETTINGS.skeleton, pca_dims=dims[0])))
+                      prior_markers=prior_markers)  # level 3 as `solve` runs it (the drawing's proportions)
     t_solve = time.perf_counter() - t0
     truth_c = scene.camera.frames(F).to_camera(scene.points3d[:, dcols])
     drawn = drawing.points[:, dcols]
@@ -219,11 +218,14 @@ def _run_case(case: Case, data_dir: str) -> dict:
             except Exception as exc:
                 search["error"] = f"{type(exc).__name__}: {exc}"
         out["search"] = search
-    out["pca"][dims[0]] = _pca_row(out["level3"], res.skeleton)
-    for P in dims[1:]:
+    # the paper's closed form (x^m, the prior's bone lengths, a PCA subspace): Fig. 22 and 23 as published
+    for k, P in enumerate(dims):
         sk = solve_skeleton(al, clip.motion, clip.profile, prior_markers, drawing.fps, (),
-                            replace(SKELETON_WEIGHTS, pca_dims=P))
-        out["pca"][P] = _pca_row(marker_errors(sk.markers, cam, truth_c, drawn, pel), sk)
+                            replace(SKELETON_WEIGHTS, pca_dims=P, follow_drawing=False))
+        err = marker_errors(sk.markers, cam, truth_c, drawn, pel)
+        if k == 0:
+            out["level3_paper"] = err
+        out["pca"][P] = _pca_row(err, sk)
     out["seconds"]["total"] = time.perf_counter() - t_case
     return out
 

@@ -111,9 +111,8 @@ def _run_drawn(data_dir: str, prior_keys: tuple[str, ...]) -> dict:
     from .figures import drawn_overlay
 
     folder = Path(data_dir) / DRAWN_FOLDER
-    # file order, as docs/evaluation.md was measured (the artist's order of animation_list.txt is the
-    # importer's default since; the evaluation moves to it when it is regenerated)
-    imported = IMPORTERS["charactergan"](folder, order="file")
+    # the artist's order (animation_list.txt), the importer's default
+    imported = IMPORTERS["charactergan"](folder)
     raw = imported.sequence
     seq, added = add_derived_markers(raw)
     out: dict = {"frames": seq.n_frames, "fps": seq.fps, "image_size": seq.image_size, "imported_markers": raw.markers,
@@ -168,6 +167,18 @@ def _run_drawn(data_dir: str, prior_keys: tuple[str, ...]) -> dict:
         return np.sqrt(np.nanmean(np.where(np.isnan(drawn[..., 0]), np.nan, e ** 2), axis=0))
 
     out["markers"] = names
+    e3 = np.linalg.norm(cam.project(sk.markers) - drawn, axis=-1)
+    out["level3_rms_px"] = float(np.sqrt(np.nanmean(e3[~np.isnan(drawn[..., 0])] ** 2)))
+    pos = sk.motion.joint_positions()
+    child = np.arange(1, sk.motion.skeleton.n_joints)
+    out["bone_spread_m"] = float(np.ptp(np.linalg.norm(pos[:, child] - pos[:, sk.motion.skeleton.parents[child]], axis=-1),
+                                        axis=0).max())
+    if sk.contacts is not None:
+        from ..proxies.drawn_skeleton import foot_slide
+
+        out["foot_slide"] = {"skeleton": foot_slide(sk.markers, sk.contacts), "prior": foot_slide(al.prior_points, sk.contacts),
+                             "level1": foot_slide(res.proxy.points, sk.contacts)}
+        out["drawn_lengths"] = {f"{names[a]}-{names[c]}": v for (a, c), v in sk.lengths.lengths.items()}
     out["reproj"] = {"prior": np.sqrt(np.nanmean(al.reprojection_px ** 2, axis=0)),
                      "level1": np.sqrt(np.nanmean(res.reprojection_px ** 2, axis=0)),
                      "level3": reproj(sk.markers)}

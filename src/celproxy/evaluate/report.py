@@ -228,7 +228,8 @@ def _descriptor_section(S: Settings, depth: dict, figs: dict, summary: dict) -> 
             L += [f"{key}: {'not run' if r is None else 'failed: ' + r['error']}", ""]
             continue
         names = r["markers"]
-        pe, le = r["prior"]["rootrel_marker"], r["level3"]["rootrel_marker"]
+        pe, le = r["prior"]["rootrel_marker"], r["level3_paper"]["rootrel_marker"]
+        ce = r["level3"]["rootrel_marker"]  # celproxy's level 3 (the drawing's proportions)
         rows = []
         for m, a, b in zip(names, pe, le):
             part = "upper" if m in UPPER_BODY else "lower" if m in LOWER_BODY else "root"
@@ -244,9 +245,15 @@ def _descriptor_section(S: Settings, depth: dict, figs: dict, summary: dict) -> 
               f"{dl:+.0%}. The paper's finding — the descriptor brings the upper body closer to the drawing's pose and "
               f"leaves the lower body as the prior's — **{'holds' if holds else 'does not hold'}** here"
               + ("." if holds else f" (upper-body change {du:+.0%}, lower-body change {dl:+.0%}).") , ""]
+        cu, cl = float(np.mean(ce[up])), float(np.mean(ce[lo]))
+        better = cu < pu and cl < pl
+        L += [f"celproxy's level 3 (the drawing's proportions, every marker on its drawn ray, feet planted; "
+              f"`solve`'s default): upper body {cm(pu)} → {cm(cu)} cm, lower body {cm(pl)} → {cm(cl)} cm — both "
+              f"{'better than the prior' if better else 'not both better than the prior'}.", ""]
         panels.append({"title": f"prior {key}, side view", "markers": names, "prior": pe, "level3": le,
                        "upper": UPPER_BODY, "lower": LOWER_BODY})
-        summary["descriptor"][key] = {"upper_prior": pu, "upper_level3": lu, "lower_prior": pl, "lower_level3": ll}
+        summary["descriptor"][key] = {"upper_prior": pu, "upper_level3": lu, "lower_prior": pl, "lower_level3": ll,
+                                      "upper_celproxy": cu, "lower_celproxy": cl}
     if panels:
         figs["descriptor.png"] = fig.descriptor_plot(panels)
         L += [_img("descriptor.png", "per-marker error of the prior and level 3"), ""]
@@ -407,8 +414,9 @@ def _sweep_section(S: Settings, depth: dict, sweeps: dict, figs: dict, summary: 
 
 def _drawn_section(S: Settings, drawn: dict, figs: dict, summary: dict) -> list[str]:
     L = ["## 5. Real drawings: Watercolor-Man", "",
-         "CharacterGAN's Watercolor-Man: 15 hand-painted frames of a man walking in profile (250×250, filled colour), "
-         "its `keypoints.csv` imported (`celproxy import charactergan`), at the importer's 12 fps. The whole chain: "
+         "CharacterGAN's Watercolor-Man: hand-painted frames of a man walking in profile (250×250, filled colour), "
+         "its `keypoints.csv` imported (`celproxy import charactergan`) in the artist's order (`animation_list.txt`), "
+         "at the importer's 12 fps. The whole chain: "
          "CMU walks tried as prior, the view searched and the camera estimated (default focal length), then levels "
          "1–3, level 2 scanning the limb widths in the images. No 3D truth exists; measured are the reprojection "
          "error, the view found, the bone lengths, and the depth order against the artist's layers "
@@ -445,10 +453,21 @@ def _drawn_section(S: Settings, drawn: dict, figs: dict, summary: dict) -> list[
     L += table(["marker", "prior (px)", "level 1 (px)", "level 3 (px)"],
                [[m, f(rp["prior"][i], 1), f(rp["level1"][i], 4), f(rp["level3"][i], 1)] for i, m in enumerate(names)])
     L += [f"Mean over markers: prior {f(np.nanmean(rp['prior']), 1)} px, level 1 {f(np.nanmean(rp['level1']), 4)} px "
-          f"(exact by construction), level 3 {f(np.nanmean(rp['level3']), 1)} px (fixed bone lengths and the prior's "
-          "legs cannot follow every drawing).", ""]
+          f"(exact by construction), level 3 {f(np.nanmean(rp['level3']), 1)} px; over all drawn joints the skeleton "
+          f"reprojects at {f(drawn['level3_rms_px'], 2)} px RMS on {drawn['image_size'][0]} px frames, its bone lengths "
+          f"constant to {drawn['bone_spread_m']:.0e} m (one length per segment, fitted to the drawing: "
+          "`celproxy.proxies.drawn_skeleton`).", ""]
+    if drawn.get("foot_slide"):
+        fs = drawn["foot_slide"]
+        sk_, pr_ = fs["skeleton"], fs["prior"]
+        L += [f"Planted feet (contacts found in the prior clip at its own rate): {sk_['pairs']} pairs of consecutive "
+              f"drawn frames in one contact; during them the skeleton's feet move {sk_['max'] * 100:.2f} cm per frame at "
+              f"most (mean {sk_['mean'] * 100:.2f}), the registered prior's own feet {pr_['max'] * 100:.2f} cm "
+              f"(mean {pr_['mean'] * 100:.2f}), level 1's {fs['level1']['max'] * 100:.2f} cm.", ""]
+        L += ["Bone lengths fitted to the drawing (m): " + ", ".join(f"{k} {v:.3f}" for k, v in drawn["drawn_lengths"].items())
+              + ".", ""]
     b = drawn["bones"]
-    L += ["Bone-length consistency, the spread (std/mean) of each limb's length over the 15 frames:", ""]
+    L += [f"Bone-length consistency, the spread (std/mean) of each limb's length over the {drawn['frames']} frames:", ""]
     L += table(["limb", "drawing, 2D", "level 1, 3D", "level 1 mean (m)", "level 3, 3D", "level 3 mean (m)", "prior mean (m)"],
                [[l, f"{v['drawn_cv']:.1%}", f"{v['level1_cv']:.1%}", f(v["level1_mean"]), f"{v['level3_cv']:.2%}",
                  f(v["level3_mean"]), f(v["prior_mean"])] for l, v in b.items()])
@@ -457,7 +476,7 @@ def _drawn_section(S: Settings, drawn: dict, figs: dict, summary: dict) -> list[
     cvd = np.nanmean([v["drawn_cv"] for v in b.values()])
     L += [f"Mean spread: drawing {cvd:.1%}, level 1 {cv1:.1%}, level 3 {cv3:.2%}. Level 1 puts each marker on its drawn "
           "ray at the prior's depth, so the drawing's inconsistencies become bones that stretch; level 3's bones are "
-          "the prior skeleton's, fixed.", ""]
+          "fixed, at the drawing's own lengths.", ""]
     if drawn["layers"]:
         L += ["Depth order against the artist's layers (fraction of frames in which the near-side marker is nearer "
               "the camera than its far-side twin; mean depth gap far − near):", ""]
@@ -484,7 +503,7 @@ def _drawn_section(S: Settings, drawn: dict, figs: dict, summary: dict) -> list[
               f"{'matches that' if match else 'differs: re-check the figures'}):", ""]
         L += [obs["text"], ""]
     summary["drawn"] = {"prior": ch["prior"], "view": ch["view"], "mirrored": ch["mirrored"],
-                        "reproj_level3_px": float(np.nanmean(rp["level3"])), "bone_cv_level1": float(cv1)}
+                        "reproj_level3_px": drawn["level3_rms_px"], "bone_cv_level1": float(cv1)}
     return L
 
 
@@ -624,8 +643,10 @@ def _brief(S: Settings, summary: dict) -> list[str]:
             L.append(f"- Depth from the prior, {view} view: best {best} ({f(d[best])} m mean depth error), worst "
                      f"{worst} ({f(d[worst])} m).")
     for key, d in summary.get("descriptor", {}).items():
-        L.append(f"- Pose descriptor, prior {key}: upper body {cm(d['upper_prior'])} → {cm(d['upper_level3'])} cm, "
-                 f"lower body {cm(d['lower_prior'])} → {cm(d['lower_level3'])} cm (root-relative RMS, prior → level 3).")
+        L.append(f"- Pose descriptor (the paper's level 3), prior {key}: upper body {cm(d['upper_prior'])} → "
+                 f"{cm(d['upper_level3'])} cm, lower body {cm(d['lower_prior'])} → {cm(d['lower_level3'])} cm; celproxy's "
+                 f"level 3 (the drawing's proportions): upper {cm(d['upper_celproxy'])} cm, lower {cm(d['lower_celproxy'])} cm "
+                 "(root-relative RMS).")
     for key, d in summary.get("subspace", {}).items():
         best = min(d, key=d.get)
         L.append(f"- Subspace size, prior {key}: " + ", ".join(f"P = {p}: {cm(e)} cm" for p, e in d.items()) +
@@ -640,7 +661,7 @@ def _brief(S: Settings, summary: dict) -> list[str]:
     if dr:
         lay = summary.get("drawn_layers", {})
         L.append(f"- Watercolor-Man: view found {dr['view'][0]:.0f}°, {dr['view'][1]:.0f}° with prior {dr['prior']}; level-3 "
-                 f"reprojection {f(dr['reproj_level3_px'], 1)} px; "
+                 f"reprojection {f(dr['reproj_level3_px'], 1)} px RMS over the drawn joints; "
                  + (f"depth order agrees with the artist's layers in {lay['level1']:.0%} (level 1) and "
                     f"{lay['level3']:.0%} (level 3) of cases." if lay else ""))
     sp = summary.get("speed", {})

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import SKELETON_WEIGHTS, SkeletonWeights
+from ..config import FRAME_BLOCK, SKELETON_WEIGHTS, SkeletonWeights
 from ..core.camera import Camera
 from ..core.markers import mirror_name
 
@@ -191,48 +191,65 @@ def solve_markers_on_rays(drawn: np.ndarray, camera: Camera, points: np.ndarray,
         if on.any():
             runs[j] = np.full(F, -1)
             runs[j][on] = np.unique(contacts[on, j], return_inverse=True)[1]
+    seg_a = np.array([a for a, _ in lengths], int)
+    seg_c = np.array([c for _, c in lengths], int)
+    seg_L = np.stack([np.broadcast_to(np.asarray(v, float), (F,)) for v in lengths.values()], axis=1) if lengths else np.zeros((F, 0))
+    onehot = np.eye(M)
+    ends = onehot[seg_a] + onehot[seg_c]  # (S, M)
+    signs = onehot[seg_a] - onehot[seg_c]
+    at_root = seg_a == root
     X = points.copy()
-    for _ in range(max(1, w.bone_iterations)):
+    n_it = max(1, w.bone_iterations)
+    planted = None
+    for it in range(n_it):
         Hd, g = Hd0.copy(), g0.copy()
         Hp = np.zeros((F, M, 3, 3))  # block (j, parent j)
         Hr = np.zeros((F, M, 3, 3))  # block (j, root)
         Hr[:, others] = -wp * eye
-        for (a, c), L in lengths.items():
-            # Newton on b² (|Δ| − L)², Δ = X_a − X_c, about the current Δ₀ = |Δ₀| d̂: b² (d̂d̂ᵀ + κ P⊥),
-            # κ = (|Δ₀| − L)/|Δ₀| where positive (P⊥ = I − d̂d̂ᵀ); without the curvature the rays may
-            # stretch a bone sideways freely (measured: bones 10 cm too long on a painted drawing)
-            D0 = X[:, a] - X[:, c]
-            norm = np.maximum(np.linalg.norm(D0, axis=-1), 1e-9)
-            d = D0 / norm[:, None]
-            dd = d[:, :, None] * d[:, None, :]
-            kappa = np.maximum(0.0, (norm - L) / norm)[:, None, None]
-            Q = (w.bone ** 2) * (dd + kappa * (eye - dd))
-            t = (w.bone ** 2) * L * d
-            Hd[:, a] += Q
-            Hd[:, c] += Q
-            g[:, a] += t
-            g[:, c] -= t
-            if a == root:
-                Hr[:, c] -= Q
-            else:
-                Hp[:, c] -= Q
-        X = _solve_with_planted_points(Hd, Hp, Hr, g, order, parent, root, runs, (w.contact ** 2))
+        # Newton on b² (|Δ| − L)², Δ = X_a − X_c, about the current Δ₀ = |Δ₀| d̂: b² (d̂d̂ᵀ + κ P⊥),
+        # κ = (|Δ₀| − L)/|Δ₀| where positive (P⊥ = I − d̂d̂ᵀ); without the curvature the rays may
+        # stretch a bone sideways freely (measured: bones 10 cm too long on a painted drawing).
+        # All segments at once (S of them), scattered onto the markers by one-hot matrices.
+        D0 = X[:, seg_a] - X[:, seg_c]  # (F, S, 3)
+        norm = np.maximum(np.linalg.norm(D0, axis=-1), 1e-9)
+        d = D0 / norm[..., None]
+        dd = d[..., :, None] * d[..., None, :]
+        kappa = np.maximum(0.0, (norm - seg_L) / norm)[..., None, None]
+        Q = (w.bone ** 2) * (dd + kappa * (eye - dd))  # (F, S, 3, 3)
+        t = (w.bone ** 2) * seg_L[..., None] * d
+        Hd += np.einsum("sm,fsab->fmab", ends, Q)
+        g += np.einsum("sm,fsa->fma", signs, t)
+        Hr[:, seg_c[at_root]] -= Q[:, at_root]
+        Hp[:, seg_c[~at_root]] -= Q[:, ~at_root]
+        k2 = w.contact ** 2
+        if it in (0, n_it - 1):  # the planted points solved exactly
+            X, planted = _solve_with_planted_points(Hd, Hp, Hr, g, order, parent, root, runs, k2)
+        else:  # in between each is its contact's mean of the current solution (one right-hand side)
+            for j, lab in runs.items():
+                on = lab >= 0
+                q = np.zeros((lab.max() + 1, 3))
+                np.add.at(q, lab[on], X[on, j])
+                q /= np.bincount(lab[on])[:, None]
+                Hd[on, j] += k2 * eye
+                g[on, j] += k2 * q[lab[on]]
+            X = _solve_tree(Hd, Hp, Hr, g, order, parent, root)
     return X
 
 
 def _solve_with_planted_points(Hd, Hp, Hr, g, order, parent, root, runs: dict[int, np.ndarray],
-                               k2: float) -> np.ndarray:
+                               k2: float) -> tuple[np.ndarray, dict[int, np.ndarray] | None]:
     """The per-frame system plus, for each contact run r of foot marker j, the rows κ (X_j − q_r) with
     q_r an unknown of its own (the planted point), solved exactly: the tree elimination with three
     more right-hand sides per foot gives each frame's X as X_g + Σ_j X_j q (frames stay independent),
     then the planted points' own equations Σ_{i ∈ r} (X_j(i) − q_r) = 0, a small sparse system over
-    the runs (runs of the two feet couple through the frames they share)."""
+    the runs (runs of the two feet couple through the frames they share). Returns (X (F, M, 3), the
+    planted points {foot marker: (runs, 3)}, None without contacts)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.linalg import spsolve
 
     feet = [j for j, lab in runs.items() if (lab >= 0).any()]
     if not feet:
-        return _solve_tree(Hd, Hp, Hr, g, order, parent, root)
+        return _solve_tree(Hd, Hp, Hr, g, order, parent, root), None
     F, M = g.shape[:2]
     Hd = Hd.copy()
     G = np.zeros((F, M, 3, 1 + 3 * len(feet)))
@@ -241,7 +258,15 @@ def _solve_with_planted_points(Hd, Hp, Hr, g, order, parent, root, runs: dict[in
         on = runs[j] >= 0
         Hd[on, j] += k2 * np.eye(3)
         G[on, j, :, 1 + 3 * n:4 + 3 * n] = k2 * np.eye(3)
-    Z = _solve_tree(Hd, Hp, Hr, G, order, parent, root)  # (F, M, 3, 1 + 3 · feet)
+    # X's response to the planted points, needed at the feet only; X itself is solved again below with
+    # the planted points' loads (one right-hand side): the wide columns stay on the legs
+    wide = set()
+    for j in feet:  # the feet and the markers above them
+        while j in parent and j not in wide:
+            wide.add(j)
+            j = parent[j]
+        wide.add(j)
+    Z = _solve_tree(Hd, Hp, Hr, G, order, parent, root, wide=wide)  # (F, M, 3, 1 + 3 · feet)
     base = [0]
     for j in feet:
         base.append(base[-1] + int(runs[j].max()) + 1)
@@ -264,12 +289,13 @@ def _solve_with_planted_points(Hd, Hp, Hr, g, order, parent, root, runs: dict[in
             vals.append(blk.reshape(len(r2), 9).ravel())
     A = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(len(b), len(b))).tocsc()
     q = np.atleast_1d(spsolve(A, b)).reshape(-1, 3)
-    X = Z[..., 0].copy()
-    for n, j2 in enumerate(feet):
-        lab = runs[j2]
+    loads = g.copy()
+    for n, j in enumerate(feet):
+        lab = runs[j]
         on = lab >= 0
-        X[on] += np.einsum("fmak,fk->fma", Z[on, :, :, 1 + 3 * n:4 + 3 * n], q[base[n] + lab[on]])
-    return X
+        loads[on, j] += k2 * q[base[n] + lab[on]]
+    X = _solve_tree(Hd, Hp, Hr, loads, order, parent, root)
+    return X, {j: q[base[n]:base[n + 1]] for n, j in enumerate(feet)}
 
 
 def _post_order(M: int, root: int, parent: dict[int, int]) -> list[int]:
@@ -296,36 +322,55 @@ def _inv3(A: np.ndarray) -> np.ndarray:
     return co / det[..., None, None]
 
 
-def _solve_tree(Hd, Hp, Hr, g, order, parent, root) -> np.ndarray:
+def _solve_tree(Hd, Hp, Hr, g, order, parent, root, wide: set[int] | None = None) -> np.ndarray:
+    """:func:`_solve_frames` in blocks of FRAME_BLOCK frames (the frames are independent; a block's
+    arrays stay in cache)."""
+    F = g.shape[0]
+    if F <= FRAME_BLOCK:
+        return _solve_frames(Hd, Hp, Hr, g, order, parent, root, wide)
+    return np.concatenate([_solve_frames(Hd[lo:lo + FRAME_BLOCK], Hp[lo:lo + FRAME_BLOCK], Hr[lo:lo + FRAME_BLOCK],
+                                         g[lo:lo + FRAME_BLOCK], order, parent, root, wide)
+                           for lo in range(0, F, FRAME_BLOCK)])
+
+
+def _solve_frames(Hd, Hp, Hr, g, order, parent, root, wide: set[int] | None = None) -> np.ndarray:
     """Solve the per-frame block system (module docstring of :func:`solve_markers_on_rays`): Hd (F, M,
     3, 3) the diagonal blocks, Hp (F, M, 3, 3) each marker's block with its parent, Hr with the root,
     g (F, M, 3) or (F, M, 3, K) for K right-hand sides; eliminated in ``order`` (leaves first).
-    Returns X shaped as g."""
+    Returns X shaped as g. With K > 1 only the first right-hand side is solved for every marker when
+    ``wide`` is given: the others (loads at some markers only) are carried only where they are non-zero
+    on the way down, and solved back only for the markers in ``wide`` (and the root); elsewhere their
+    columns are left zero."""
     single = g.ndim == 3
     Hd, Hr, g = Hd.copy(), Hr.copy(), (g[..., None] if single else g).copy()
     F, M = g.shape[:2]
     T = lambda A: np.swapaxes(A, -1, -2)  # noqa: E731
+    live = np.ones(M, bool) if wide is None else np.abs(g[..., 1:]).reshape(F, M, -1).max(axis=(0, 2)) > 0
     S = {}
     for j in order:
         Sj = _inv3(Hd[:, j])
         S[j] = Sj
         p = parent.get(j)
         B = Hr[:, j]
+        cols = slice(None) if live[j] else slice(0, 1)
         if p is not None and p != root:
             A = Hp[:, j]
             AS = T(A) @ Sj
             Hd[:, p] -= AS @ A
             Hr[:, p] -= AS @ B
-            g[:, p] -= AS @ g[:, j]
+            g[:, p, :, cols] -= AS @ g[:, j, :, cols]
+            live[p] |= live[j]
         BS = T(B) @ Sj
         Hd[:, root] -= BS @ B
-        g[:, root] -= BS @ g[:, j]
-    X = np.empty(g.shape)
+        g[:, root, :, cols] -= BS @ g[:, j, :, cols]
+        live[root] |= live[j]
+    X = np.zeros(g.shape)
     X[:, root] = _inv3(Hd[:, root]) @ g[:, root]
     for j in reversed(order):
+        cols = slice(None) if wide is None or j in wide else slice(0, 1)
         p = parent.get(j)
-        rhs = g[:, j] - Hr[:, j] @ X[:, root]
+        rhs = g[:, j, :, cols] - Hr[:, j] @ X[:, root, :, cols]
         if p is not None and p != root:
-            rhs = rhs - Hp[:, j] @ X[:, p]
-        X[:, j] = S[j] @ rhs
+            rhs = rhs - Hp[:, j] @ X[:, p, :, cols]
+        X[:, j, :, cols] = S[j] @ rhs
     return X[..., 0] if single else X
