@@ -135,7 +135,7 @@ def run_case(case: Case, data_dir: str) -> dict:
 
 
 def _run_case(case: Case, data_dir: str) -> dict:
-    from ..config import SETTINGS, SKELETON_WEIGHTS
+    from ..config import SKELETON_WEIGHTS
     from ..core.view import facing_yaw, relative_azimuth, world_azimuth, wrap_degrees
     from ..pipeline import align_prior, common_markers, solve_proxy, solve_skeleton
     from ..prior.view import search_view
