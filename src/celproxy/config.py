@@ -260,6 +260,10 @@ class SkeletonWeights:
     #: than this speed (m/s)
     contact_height: float = 0.05
     contact_speed: float = 0.15
+    #: ... and kept where the drawing agrees: its level-1 points stay within this distance (m) of their
+    #: mean over the contact (a planted foot's level-1 points spread 1-3 cm; a prior that jumps, drawn
+    #: walking, 10-20 cm)
+    contact_drawn: float = 0.06
 
 
 SKELETON_WEIGHTS = SkeletonWeights()

@@ -35,7 +35,7 @@ from .prior.descriptor import retarget_upper_body
 from .prior.register import Registration, fit_under_camera
 from .prior.timewarp import TimeWarp, sample_prior, time_warp
 from .prior.view import ViewEstimate, reflect_prior, search_view
-from .proxies.drawn_skeleton import drawing_bone_lengths, foot_contacts, solve_markers_on_rays
+from .proxies.drawn_skeleton import confirm_contacts, drawing_bone_lengths, foot_contacts, solve_markers_on_rays
 from .proxies.model import Proxy
 from .proxies.points import solve_attachment_points
 from .proxies.scan import scan_limbs
@@ -486,7 +486,7 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
     follow = weights.follow_drawing and drawn is not None and points is not None
     drawn_lengths = contacts = None
     if follow:
-        contacts = foot_contacts(prior, prior_motion.fps, times, names, weights)
+        contacts, _ = confirm_contacts(foot_contacts(prior, prior_motion.fps, times, names, weights), points, weights)
         segments = marker_segments(prior_motion.skeleton, prior_profile, joint_names)
         lengths = {(a, c): float(np.linalg.norm(prior[:, a] - prior[:, c], axis=-1).mean()) for a, c in segments}
         drawn_lengths = drawing_bone_lengths(points, drawn, names, segments, {k: scale * v for k, v in lengths.items()},
@@ -495,7 +495,7 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
                                        drawn_lengths.lengths, contacts, weights)
         solved_prior_world = ((solved - centre - offsets[:, None]) / scale) @ R + centre
         base = _in_proportions(base, prior_profile, joint_names,
-                               {k: v / scale / max(lengths[k], 1e-9) for k, v in drawn_lengths.lengths.items()})
+                               {key: v / scale for key, v in drawn_lengths.lengths.items()}, lengths)
         motion = markers_to_motion(base, prior_profile, joint_names, solved_prior_world)
         # the root's path: per frame the translation that best carries the joints onto the solved
         # markers, the planted feet weighted as in the solve (the joint angles leave a small gap)
@@ -517,22 +517,41 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
 
 
 def _in_proportions(base: Motion, profile: ResolvedProfile, joint_names: tuple[str, ...],
-                    factors: dict[tuple[int, int], float]) -> Motion:
-    """``base`` with each limb's bones scaled by its factor {(a, c): L_drawn / L_prior} (marker columns
-    of ``joint_names``): every offset on the hierarchy's path from joint a's joint down to c's (a limb
-    whose end is not below its start, such as a shoulder seen from the neck, keeps its bones)."""
+                    targets: dict[tuple[int, int], float], prior_lengths: dict[tuple[int, int], float]) -> Motion:
+    """``base`` with each segment's bones scaled to its target length {(a, c): metres, the prior's
+    world} (marker columns of ``joint_names``): every offset on the hierarchy's path from joint a's joint
+    down to c's, by target / the prior's mean marker distance (a segment whose end is not below its
+    start keeps its bones). A segment the rig draws with no length (two markers on one point, such as a
+    neck joint at the chest's: nothing to scale) gets it: its first bone is given the target length,
+    pointing the way the bones below it go at rest (up where none do)."""
     skel = base.skeleton
+    offsets = skel.offsets.copy()
     k = np.ones(skel.n_joints)
-    for (a, c), f in factors.items():
+    children = {j: np.flatnonzero(skel.parents == j) for j in range(skel.n_joints)}
+    for (a, c), L in targets.items():
         ja, jc = profile.joint_of(joint_names[a]), profile.joint_of(joint_names[c])
         path, j = [], jc
         while j >= 0 and j != ja:
             path.append(j)
             j = int(skel.parents[j])
-        if j == ja and path:
-            k[path] = f
-    jt = None if base.joint_translations is None else base.joint_translations * k[None, :, None]
-    return Motion(base.fps, Skeleton(skel.names, skel.parents, skel.offsets * k[:, None], skel.end_sites),
+        if j != ja or not path:
+            continue
+        rest = float(np.linalg.norm(skel.offsets[path].sum(axis=0)))
+        if rest > 1e-3 and prior_lengths[(a, c)] > 1e-3:
+            k[path] = L / prior_lengths[(a, c)]
+            continue
+        below, j = np.zeros(3), jc  # the rest direction of the bones below the segment's end
+        while np.linalg.norm(below) < 1e-6 and len(children[j]):
+            j = int(children[j][0])
+            below = below + skel.offsets[j]
+        up = below / np.linalg.norm(below) if np.linalg.norm(below) >= 1e-6 else np.array([0.0, 1.0, 0.0])
+        offsets[path[-1]] = L * up  # the path's first bone, below joint a
+    jt = None
+    if base.joint_translations is not None:  # per-frame offsets: scaled alike (a lengthened bone: its rest one)
+        jt = base.joint_translations * k[None, :, None]
+        changed = np.flatnonzero(np.any(offsets != skel.offsets, axis=1))
+        jt[:, changed] = offsets[changed]
+    return Motion(base.fps, Skeleton(skel.names, skel.parents, offsets * k[:, None], skel.end_sites),
                   base.root_translation, base.rotations, jt)
 
 

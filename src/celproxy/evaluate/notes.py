@@ -6,20 +6,19 @@ paragraph is flagged for re-checking rather than silently kept.
 
 OBSERVATIONS: dict[str, dict] = {
     "drawn": {
-        "prior": "07_03",
-        "azimuth": -96.0,
+        "prior": "07_12",
+        "azimuth": -83.0,
         "text": (
             "In every frame the level-1 points (red +) sit on the drawn markers (black dots): the attachment "
-            "points are exact in the image. The collision volumes (purple outlines) are built around those points, "
-            "so they follow the painted limbs: the thighs and shins lie over the green trousers and red stockings, "
-            "also where a knee is raised high (frames 2, 5, 6 and 10); the torso's outline is wider than the painted "
-            "shirt. The level-3 skeleton (coloured lines) follows the drawing much less closely: its legs are the "
-            "prior's (the pose descriptor retargets only the upper body), and the captured walk never lifts a knee "
-            "as high as this character does, so in frames 2, 5 and 10 the skeleton's near leg runs nearly straight "
-            "down from the hip while the drawn thigh points forward. Its arms take the drawn directions but keep the "
-            "prior's lengths, so in frames 0, 3 and 12 a forearm line ends well beyond the drawn hand. The near-side "
-            "limbs (orange) and far-side limbs (blue) are mostly on the sides the artist's layers give them; the "
-            "depth plot shows the few frames where a pair swaps (the knees and wrists at frame 2, for example)."
+            "points are exact in the image. The collision volumes (purple outlines) are built around those points "
+            "and follow the painted limbs; around the torso they are wider than the painted shirt. The level-3 "
+            "skeleton (coloured lines) now follows the drawing too: its thigh and shin lines run along the painted "
+            "legs in every frame, also in the crouched stride of frame 2 and where the far knee is raised high in "
+            "frame 8 (the far thigh lies level along the drawn thigh and the shin drops to the drawn foot, which "
+            "the prior's walk never does), and its arm lines end at the drawn wrists. What is left is small: the "
+            "skeleton has one length per segment for the whole sequence, so where the artist drew a limb longer "
+            "or shorter than usual a line stops a few pixels short of its marker or runs a little past it (the "
+            "elbows, about 5 px)."
         ),
     },
 }

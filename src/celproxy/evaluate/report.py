@@ -91,7 +91,7 @@ def _depth_section(S: Settings, depth: dict, figs: dict, summary: dict) -> list[
           "it — time warp, then registration under the camera (yaw, floor translation, size, a smooth per-frame path; both labellings, the better kept). "
           "Beside it, what celproxy's automatic view search (beyond the paper) finds; where that differs from the "
           "true view (mirrored labels, or more than 20° off), the prior's depth error with the searched view. Level 1 (attachment points) takes its depth from the registered prior and moves each marker onto "
-          "its drawn ray; level 3 is the skeleton (PCA 20, pose descriptor). Errors are absolute, in the camera's "
+          "its drawn ray; level 3 is the skeleton as `solve` makes it (in the drawing's proportions, every marker on its drawn ray, feet planted). Errors are absolute, in the camera's "
           "coordinates: depth = |z − z_true|, 3D = ‖X − X_true‖, averaged over markers and frames; reprojection = "
           "RMS pixels to the drawn markers.", ""]
     summary["depth"] = {}

@@ -15,7 +15,8 @@ the prior's, is not followed (17 px RMS on Watercolor-Man). Here, per sequence:
    the rig's bones on each segment are scaled to it.
 2. **Foot contacts** from the prior, at the clip's own rate: a foot marker is planted where the
    prior's is within ``contact_height`` of its lowest and moves slower than ``contact_speed``
-   (:func:`foot_contacts`).
+   (:func:`foot_contacts`), kept where the drawing agrees: the foot's level-1 points stay within
+   ``contact_drawn`` of one point over the contact (:func:`confirm_contacts`).
 3. **The markers**, per frame X = p + μ + V c (the pelvis p and the subspace coefficients c, the
    subspace turned and scaled into the camera's world), from one linear least squares over all frames:
    each drawn marker on its drawn ray (two rows: its distance from the ray, metres), at the level-1
@@ -40,7 +41,7 @@ from ..config import FRAME_BLOCK, SKELETON_WEIGHTS, SkeletonWeights
 from ..core.camera import Camera
 from ..core.markers import mirror_name
 
-__all__ = ["DrawnLengths", "drawing_bone_lengths", "foot_contacts", "solve_markers_on_rays", "FOOT_MARKERS",
+__all__ = ["DrawnLengths", "drawing_bone_lengths", "foot_contacts", "confirm_contacts", "solve_markers_on_rays", "FOOT_MARKERS",
            "foot_slide"]
 
 #: the markers planted during contacts (the ones a rig has)
@@ -128,6 +129,25 @@ def foot_contacts(clip: np.ndarray, clip_fps: float, times: np.ndarray, names: t
         start = flag & ~joined
         out[:, j] = np.where(flag, np.cumsum(start) - 1, -1)
     return out
+
+
+def confirm_contacts(contacts: np.ndarray, points: np.ndarray,
+                     weights: SkeletonWeights = SKELETON_WEIGHTS) -> tuple[np.ndarray, int]:
+    """The prior's contacts that the drawing does not contradict: a contact is dropped where the foot's
+    level-1 points (its drawn rays at the prior's depths) spread over its frames by more than
+    ``contact_drawn`` metres from their mean (a prior that jumps, drawn walking: planting its feet
+    would pull the skeleton off the drawing by tens of pixels, measured). contacts (F, M) labels,
+    points (F, M, 3). Returns (the kept labels, how many contacts were dropped)."""
+    out = contacts.copy()
+    dropped = 0
+    for j in range(contacts.shape[1]):
+        for lab in np.unique(contacts[:, j][contacts[:, j] >= 0]):
+            on = contacts[:, j] == lab
+            P = points[on, j]
+            if np.linalg.norm(P - P.mean(axis=0), axis=-1).max() > weights.contact_drawn:
+                out[on, j] = -1
+                dropped += 1
+    return out, dropped
 
 
 def foot_slide(X: np.ndarray, contacts: np.ndarray) -> dict[str, float]:
