@@ -433,7 +433,7 @@ def solve_proxy(
     if "skeleton" in levels:
         skeleton = solve_skeleton(alignment, prior_motion, prior_profile, prior_markers, drawing.fps, pca_sets,
                                   settings.skeleton, drawn=drawn, points=ap.points)
-        if skeleton.subspace.note:
+        if skeleton.subspace.note and skeleton.lengths is None:  # the subspace is the paper's level 3's
             warnings.append(skeleton.subspace.note)
     points = ap.points.copy()
     if point_markers is not None:
@@ -448,7 +448,7 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
                    prior_markers: np.ndarray, fps: float, pca_sets=(),
                    weights: SkeletonWeights = SKELETON_WEIGHTS, *, drawn: np.ndarray | None = None,
                    points: np.ndarray | None = None) -> SkeletonResult:
-    """Level 3: the closed-form markers in the PCA subspace, then joint angles.
+    """Level 3: the skeleton's markers in closed form, then joint angles on the prior's rig.
 
     With ``drawn`` (F, M, 2) and the level-1 ``points`` (F, M, 3), and ``weights.follow_drawing``: the
     skeleton in the drawing's proportions, every marker on its drawn ray, the feet planted

@@ -141,9 +141,15 @@ def summary_lines(result: SolveResult, rel: tuple[float, float]) -> list[str]:
     if result.skeleton is not None:
         sk = result.skeleton
         gap = np.linalg.norm(sk.markers - sk.solved, axis=-1)
-        lines.append(f"skeleton: {sk.motion.skeleton.n_joints} joints on the prior's hierarchy, PCA {sk.subspace.basis.shape[1]} "
-                     f"dimensions ({sk.subspace.explained:.1%} of the set's variance); joints within {gap.max() * 100:.1f} cm "
-                     "of the solved markers")
+        if sk.lengths is not None:  # the drawing's proportions
+            planted = int((sk.contacts >= 0).sum())
+            lines.append(f"skeleton: {sk.motion.skeleton.n_joints} joints on the prior's hierarchy, its bones scaled to the "
+                         f"drawing's {len(sk.lengths.lengths)} segment lengths; {planted} planted foot-frames; joints within "
+                         f"{gap.max() * 100:.1f} cm of the solved markers")
+        else:
+            lines.append(f"skeleton: {sk.motion.skeleton.n_joints} joints on the prior's hierarchy, PCA {sk.subspace.basis.shape[1]} "
+                         f"dimensions ({sk.subspace.explained:.1%} of the set's variance); joints within {gap.max() * 100:.1f} cm "
+                         "of the solved markers")
     if p.volumes:
         src = [s for v in p.volumes for s in v.source]
         lines.append(f"collision volumes: {len(p.volumes)} cylinders, {len(p.spheres)} spheres; radii from "

@@ -413,6 +413,8 @@ def _sweep_section(S: Settings, depth: dict, sweeps: dict, figs: dict, summary: 
 
 
 def _drawn_section(S: Settings, drawn: dict, figs: dict, summary: dict) -> list[str]:
+    from ..config import SKELETON_WEIGHTS as S_SKELETON
+
     L = ["## 5. Real drawings: Watercolor-Man", "",
          "CharacterGAN's Watercolor-Man: hand-painted frames of a man walking in profile (250×250, filled colour), "
          "its `keypoints.csv` imported (`celproxy import charactergan`) in the artist's order (`animation_list.txt`), "
@@ -460,10 +462,16 @@ def _drawn_section(S: Settings, drawn: dict, figs: dict, summary: dict) -> list[
     if drawn.get("foot_slide"):
         fs = drawn["foot_slide"]
         sk_, pr_ = fs["skeleton"], fs["prior"]
-        L += [f"Planted feet (contacts found in the prior clip at its own rate): {sk_['pairs']} pairs of consecutive "
-              f"drawn frames in one contact; during them the skeleton's feet move {sk_['max'] * 100:.2f} cm per frame at "
-              f"most (mean {sk_['mean'] * 100:.2f}), the registered prior's own feet {pr_['max'] * 100:.2f} cm "
-              f"(mean {pr_['mean'] * 100:.2f}), level 1's {fs['level1']['max'] * 100:.2f} cm.", ""]
+        if sk_["pairs"]:
+            L += [f"Planted feet (contacts found in the prior clip at its own rate, kept where the drawing agrees): "
+                  f"{sk_['pairs']} pairs of consecutive drawn frames in one contact; during them the skeleton's feet "
+                  f"move {sk_['max'] * 100:.2f} cm per frame at most (mean {sk_['mean'] * 100:.2f}), the registered "
+                  f"prior's own feet {pr_['max'] * 100:.2f} cm (mean {pr_['mean'] * 100:.2f}), level 1's "
+                  f"{fs['level1']['max'] * 100:.2f} cm.", ""]
+        else:
+            L += ["Planted feet: none here. No contact of the prior (found in the clip at its own rate) spans two "
+                  "consecutive drawn frames with the drawing agreeing (the foot's level-1 points within "
+                  f"{S_SKELETON.contact_drawn * 100:.0f} cm of one point), so no foot is held.", ""]
         L += ["Bone lengths fitted to the drawing (m): " + ", ".join(f"{k} {v:.3f}" for k, v in drawn["drawn_lengths"].items())
               + ".", ""]
     b = drawn["bones"]
