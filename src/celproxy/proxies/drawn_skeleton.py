@@ -1,11 +1,11 @@
-"""Level 3 in the drawing's proportions (issue 16; METHOD.md step 4c, beyond the paper): bone lengths
-fitted to the drawing, the markers solved in closed form on the drawn rays in the PCA subspace, and
-the feet planted during contacts.
+"""Level 3 in the drawing's proportions (issue 16; docs/method.md, step 4, beyond the paper): bone
+lengths fitted to the drawing, the markers solved in closed form on the drawn rays, and the feet
+planted during contacts.
 
 The paper's closed form (:func:`celproxy.proxies.skeleton.solve_skeleton_markers`) keeps the prior's
 bone lengths and matches the drawing only through the modified pose x^m (the upper body's 2D limb
 angles, orthographic): a character drawn with long arms or short legs, or legs that do not move like
-the prior's, is not followed (17 px RMS on Watercolor-Man). Here, per sequence:
+the prior's, is not followed (12.8 px RMS on Watercolor-Man). Here, per sequence:
 
 1. **Bone lengths** L from the drawing: each segment's length (a marker to the next marker below it
    on the rig: pelvis–spine, spine–neck, a shoulder–elbow, ...) in the level-1 points (the drawn
@@ -17,15 +17,15 @@ the prior's, is not followed (17 px RMS on Watercolor-Man). Here, per sequence:
    prior's is within ``contact_height`` of its lowest and moves slower than ``contact_speed``
    (:func:`foot_contacts`), kept where the drawing agrees: the foot's level-1 points stay within
    ``contact_drawn`` of one point over the contact (:func:`confirm_contacts`).
-3. **The markers**, per frame X = p + μ + V c (the pelvis p and the subspace coefficients c, the
-   subspace turned and scaled into the camera's world), from one linear least squares over all frames:
-   each drawn marker on its drawn ray (two rows: its distance from the ray, metres), at the level-1
-   depth along the ray; each undrawn marker at its level-1 point; the root-relative pose near the
-   prior's; each bone at length L (``d̂ᵀ(X_a − X_c) = L``, linearised about the current direction d̂
-   and solved again, ``bone_iterations`` times); and each planted foot where it was the frame
-   before (the §6 proposal of the paper: linearised constraints in the same closed-form solve). The
-   contact rows couple consecutive frames, so the normal equations are block-tridiagonal (blocks of
-   3 + P): solved banded (``scipy.linalg.solveh_banded``), linear in the frames.
+3. **The markers** (F, M, 3), from one linear least squares, re-linearised ``bone_iterations``
+   times: each drawn marker on its drawn ray (two rows: its distance from the ray, metres) and at the
+   level-1 depth along it; each undrawn marker at its level-1 point; the root-relative pose near the
+   registered prior's (weak); each segment at its length L (Newton rows about the current solution);
+   and each contact's foot at one planted point, an unknown of its own (the §6 proposal of the paper:
+   linear constraints in the same closed-form solve). No PCA subspace: on Watercolor-Man P = 20 held
+   the markers 11 px off their rays, the full space 1.8 px. Per frame the normal equations are 3 × 3
+   blocks on the rig's tree plus a star to the root, eliminated leaves first (O(F · M)); the planted
+   points couple the frames of a contact through a small sparse system (:func:`solve_markers_on_rays`).
 
 Arrays in, arrays out; every row's residual is in metres (a marker's distance from its ray is its
 reprojection error times depth / focal length).
@@ -50,9 +50,9 @@ FOOT_MARKERS: tuple[str, ...] = ("l_ankle", "r_ankle", "l_toe", "r_toe")
 
 @dataclass(frozen=True)
 class DrawnLengths:
-    """lengths : {(a, c): L} metres, marker columns (the LIMBS that the drawing has), held fixed;
+    """lengths : {(a, c): L} metres, marker columns (the rig's segments between markers), held fixed;
     measured : {(a, c): L} before the left/right pairing; frames : {(a, c): frames measured};
-    symmetric : the limbs whose left and right were given their mean."""
+    symmetric : the left segments ("a-c") that share their mean length with the right."""
 
     lengths: dict[tuple[int, int], float]
     measured: dict[tuple[int, int], float]
