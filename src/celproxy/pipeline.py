@@ -483,6 +483,7 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
     yaw, centre, offsets, scale = (0.0, np.zeros(3), np.zeros((F, 3)), 1.0) if reg is None else (
         reg.yaw, reg.centre, reg.frame_offsets(), reg.scale)
     R = rotation_y(np.radians(yaw))
+    marker_joints = ResolvedProfile(prior_profile.profile, joint_names, tuple(prior_profile.joint_of(m) for m in joint_names))
     follow = weights.follow_drawing and drawn is not None and points is not None
     drawn_lengths = contacts = None
     if follow:
@@ -499,8 +500,7 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
         motion = markers_to_motion(base, prior_profile, joint_names, solved_prior_world)
         # the root's path: per frame the translation that best carries the joints onto the solved
         # markers, the planted feet weighted as in the solve (the joint angles leave a small gap)
-        fk = motion.markers(ResolvedProfile(prior_profile.profile, joint_names,
-                                            tuple(prior_profile.joint_of(m) for m in joint_names)))
+        fk = motion.markers(marker_joints)
         wgt = np.where(contacts >= 0, weights.contact ** 2, weights.ray ** 2)[..., None]
         shift = (wgt * (solved_prior_world - fk)).sum(axis=1) / wgt.sum(axis=1)
         motion = replace(motion, root_translation=motion.root_translation + shift)
@@ -511,8 +511,7 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
             solved = scale * (solved - centre) @ R.T + centre + offsets[:, None]
     if reg is not None:
         motion = place(motion, yaw, centre, offsets, scale)
-    fk = motion.markers(ResolvedProfile(prior_profile.profile, joint_names,
-                                        tuple(prior_profile.joint_of(m) for m in joint_names)))
+    fk = motion.markers(marker_joints)
     return SkeletonResult(motion, fk, solved, sub, drawn_lengths, contacts)
 
 
