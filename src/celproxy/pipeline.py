@@ -503,7 +503,8 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
         fk = motion.markers(marker_joints)
         wgt = np.where(contacts >= 0, weights.contact ** 2, weights.ray ** 2)[..., None]
         shift = (wgt * (solved_prior_world - fk)).sum(axis=1) / wgt.sum(axis=1)
-        motion = replace(motion, root_translation=motion.root_translation + shift)
+        pos = motion.joint_positions()  # known from the joint angles' pass
+        motion = replace(motion, root_translation=motion.root_translation + shift).with_positions(pos + shift[:, None])
     else:
         solved = solve_skeleton_markers(alignment.modified_pose, X_prior, alignment.view, names, lengths, sub, weights)
         motion = markers_to_motion(base, prior_profile, joint_names, solved)

@@ -126,14 +126,15 @@ def test_solve_cli_writes_the_skeleton(sample_dir, tmp_path):
 
 
 def test_tree_elimination_is_the_dense_solve():
-    """The leaves-first block elimination of the drawing-fitted solve gives the dense system's solution."""
-    from celproxy.proxies.drawn_skeleton import _post_order, _solve_tree
+    """The leaves-first block elimination of the drawing-fitted solve gives the dense system's solution,
+    for its own right-hand side and for loads at a few markers on a subset of the frames."""
+    from celproxy.proxies.drawn_skeleton import _post_order, _TreeFactor
 
     rng = np.random.default_rng(3)
     F, M, root = 4, 6, 0
     parent = {1: 0, 2: 1, 3: 1, 4: 0, 5: 4}  # a tree below the root, every marker also tied to the root
     H = np.zeros((F, 3 * M, 3 * M))
-    Hd, Hp, Hr = np.zeros((F, M, 3, 3)), np.zeros((F, M, 3, 3)), np.zeros((F, M, 3, 3))
+    Hd, Hp, Hr = np.zeros((M, F, 3, 3)), {}, {}
 
     def block(i, j, B):
         H[:, 3 * i:3 * i + 3, 3 * j:3 * j + 3] += B
@@ -143,20 +144,45 @@ def test_tree_elimination_is_the_dense_solve():
     for j in range(M):
         A = rng.normal(size=(F, 3, 3))
         D = A @ np.swapaxes(A, -1, -2) + 10 * np.eye(3)
-        Hd[:, j] += D
+        Hd[j] += D
         block(j, j, D)
     for j in range(1, M):
         B = rng.normal(size=(F, 3, 3))
-        Hr[:, j] = B
+        Hr[j] = B
         block(j, root, B)
         if parent[j] != root:
             B = rng.normal(size=(F, 3, 3))
-            Hp[:, j] = B
+            Hp[j] = B
             block(j, parent[j], B)
-    g = rng.normal(size=(F, M, 3))
-    X = _solve_tree(Hd, Hp, Hr, g, _post_order(M, root, parent), parent, root)
-    dense = np.linalg.solve(H, g.reshape(F, -1, 1))[..., 0].reshape(F, M, 3)
-    np.testing.assert_allclose(X, dense, rtol=1e-9, atol=1e-9)
+    g = rng.normal(size=(M, F, 3))
+    fac = _TreeFactor(Hd.copy(), Hp, Hr, g.copy(), _post_order(M, root, parent), parent, root)
+    dense = np.linalg.solve(H, g.transpose(1, 0, 2).reshape(F, -1, 1))[..., 0].reshape(F, M, 3)
+    np.testing.assert_allclose(fac.solve(), dense.transpose(1, 0, 2), rtol=1e-9, atol=1e-9)
+    frames = np.array([1, 3])
+    loads = {5: rng.normal(size=(2, 3, 2)), 3: rng.normal(size=(2, 3, 2))}  # two right-hand sides at markers 3, 5
+    full = np.zeros((2, 3 * M, 2))
+    for j, L in loads.items():
+        full[:, 3 * j:3 * j + 3] = L
+    want = np.linalg.solve(H[frames], full).reshape(2, M, 3, 2)
+    got = fac.solve_at(loads, frames)
+    for j in range(M):
+        np.testing.assert_allclose(got[j], want[:, j], rtol=1e-9, atol=1e-9)
+
+
+def test_nearest_rotation_is_the_svds():
+    """The polar iteration gives the SVD's nearest rotation, reflections and degenerate inputs included."""
+    from celproxy.core.rotations import nearest_rotation
+
+    rng = np.random.default_rng(5)
+    M = rng.normal(size=(500, 3, 3))
+    M[0] = np.diag([1.0, 1.0, 0.0])  # rank-deficient
+    M[1] = -np.eye(3)  # a reflection
+    U, _, Vt = np.linalg.svd(M)
+    U[..., :, 2] *= np.sign(np.linalg.det(U @ Vt))[..., None]
+    R = nearest_rotation(M)
+    np.testing.assert_allclose(R[2:], (U @ Vt)[2:], atol=1e-10)
+    np.testing.assert_allclose(R @ np.swapaxes(R, -1, -2), np.broadcast_to(np.eye(3), R.shape), atol=1e-10)
+    assert (np.linalg.det(R) > 0.999).all()
 
 
 def test_planted_feet_hold_still(scene):

@@ -106,7 +106,7 @@ class Motion:
         return self.n_frames / self.fps
 
     def _forward(self) -> tuple[np.ndarray, np.ndarray]:
-        if self._fk is None:
+        if self._fk is None or self._fk[1] is None:
             pos, ori = forward_kinematics(
                 self.skeleton, self.root_translation, self.rotations, self.joint_translations
             )
@@ -115,9 +115,24 @@ class Motion:
             object.__setattr__(self, "_fk", (pos, ori))
         return self._fk
 
+    def with_positions(self, positions: np.ndarray) -> Motion:
+        """This motion, its joints' world positions (F, J, 3) given, as :func:`forward_kinematics`
+        would compute them (for a caller that computed them on the way, such as the level-3 joint
+        angles: at 20,000 frames a second pass costs 0.2 s); the orientations are computed when asked."""
+        if positions.shape != (self.n_frames, self.skeleton.n_joints, 3):
+            raise ValueError("joint positions of another shape than the motion's")
+        positions.setflags(write=False)
+        object.__setattr__(self, "_fk", (positions, None))
+        return self
+
+    def known_positions(self) -> np.ndarray | None:
+        """The joints' world positions (F, J, 3) where already computed or given, else None (computes
+        nothing)."""
+        return None if self._fk is None else self._fk[0]
+
     def joint_positions(self) -> np.ndarray:
         """(F, J, 3) float, metres: world position of every joint (cached)."""
-        return self._forward()[0]
+        return self._fk[0] if self._fk is not None else self._forward()[0]
 
     def joint_orientations(self) -> np.ndarray:
         """(F, J, 3, 3) float: world orientation of every joint (cached)."""

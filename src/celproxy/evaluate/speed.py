@@ -31,7 +31,8 @@ A baseline whose cost is linear in the frames is measured on at most ``--baselin
 level-3 one, about a second per frame, on a twentieth of that) and scaled to the full count (said so in
 its note). Levels 1–3 and the export use the drawing's true camera
 at every size (the camera estimate is not available at 20,000 frames, see below), so every size does
-the same work.
+the same work. Each stage's time is the best of 3 runs at 200 frames, and of 1 above, except levels
+1–3: the best of 2 at every size (their seconds add up to one budget, on a shared machine).
 """
 
 from __future__ import annotations
@@ -210,6 +211,7 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     R = view_rotation(*view)
     row: dict = {"frames": F, "markers": len(names), "rss_start_mb": _rss_mb(), "stages": {}}
     rep = 3 if F <= 200 and baseline_frames >= 200 else 1  # a quick run (fewer baseline frames) times once
+    rep_levels = max(rep, 2)  # levels 1-3: at least the better of two runs (a shared, noisy machine)
     n_base = min(F, baseline_frames)
     scale = F / n_base
     scaled_note = f"measured on {n_base} frames, x{scale:g}" if n_base < F else ""
@@ -250,7 +252,7 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
 
     rng = np.random.default_rng(0)
     prior3 = X + rng.normal(0, 0.02, X.shape)
-    t1, ap = best_of(lambda: solve_attachment_points(x, true_cam, prior3), rep)
+    t1, ap = best_of(lambda: solve_attachment_points(x, true_cam, prior3), rep_levels)
     if F <= DENSE_MAX_FRAMES:
         t_dense, dense = dense_level1(x, true_cam, prior3)
         stage("level 1", t1, t_dense, "dense numpy, per marker", max_diff_m=float(np.abs(ap.points - dense).max()))
@@ -262,7 +264,7 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     from ..proxies.volumes import solve_volumes
 
     quads = _quads(x, names)
-    t2, vols = best_of(lambda: solve_volumes(ap.points, names, true_cam, quads), rep)
+    t2, vols = best_of(lambda: solve_volumes(ap.points, names, true_cam, quads), rep_levels)
     if F < LARGE:
         sub = {k: (v[0][:n_base], v[1][:n_base]) for k, v in quads.items()}
         tb, _ = best_of(lambda: loop_level2(ap.points[:n_base], names, true_cam.frames(F), sub), 1)
@@ -291,8 +293,8 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
         Xs = solve_skeleton_markers(xm, P, view, names, lengths, sub)
         return markers_to_motion(sample_motion(prior_motion, warp.prior_times, FPS), prior_clip.profile, names, Xs)
 
-    t3, motion = best_of(level3, min(rep, 2))
-    t_paper, _ = best_of(paper_level3, min(rep, 2))
+    t3, motion = best_of(level3, rep_levels)
+    t_paper, _ = best_of(paper_level3, rep_levels)
     if F < LARGE:
         n3 = max(1, min(F, baseline_frames // 20))  # about a second per frame: a few frames, evenly spread, scaled
         pick = np.unique(np.linspace(0, F - 1, n3).round().astype(int))

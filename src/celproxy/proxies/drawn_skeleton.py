@@ -40,6 +40,7 @@ import numpy as np
 from ..config import FRAME_BLOCK, SKELETON_WEIGHTS, SkeletonWeights
 from ..core.camera import Camera
 from ..core.markers import mirror_name
+from ..core.rotations import inv3
 
 __all__ = ["DrawnLengths", "drawing_bone_lengths", "foot_contacts", "confirm_contacts", "solve_markers_on_rays", "FOOT_MARKERS",
            "foot_slide"]
@@ -173,12 +174,10 @@ def solve_markers_on_rays(drawn: np.ndarray, camera: Camera, points: np.ndarray,
 
     Per frame the unknowns are the M marker positions, and every row touches one marker, a marker and
     the root (the pose prior), or the two ends of a segment: the normal equations are 3 × 3 blocks on
-    the rig's tree plus a star to the root. Eliminated leaves first (each marker's block into its
-    parent's and the root's: no fill beyond those), then solved back from the root: exact, and
-    O(F · M) with numpy over the frames — written out because a dense or banded solve of the same
-    system costs O(F · M³) (why no library call). The planted feet: each contact (a run of frames) has
-    one planted point q, an unknown of its own, with the row κ (X_j − q) in each of its frames
-    (:func:`_solve_with_planted_points`).
+    the rig's tree plus a star to the root, factored leaves first (:class:`_TreeFactor`). The planted
+    feet: each contact (a run of frames) has one planted point q, an unknown of its own, with the row
+    κ (X_j − q) in each of its frames (:func:`_add_planted_points`). Internally marker-major
+    (M, F, ...): each marker's blocks contiguous over the frames.
     """
     F, M = points.shape[:2]
     w = weights
@@ -186,122 +185,137 @@ def solve_markers_on_rays(drawn: np.ndarray, camera: Camera, points: np.ndarray,
     vis = ~np.isnan(drawn[..., 0])
     parent = {c: a for a, c in lengths}
     order = _post_order(M, root, parent)
-    C = cam.centers()
-    pix = np.concatenate([np.where(vis[..., None], drawn, 0.0), np.ones((F, M, 1))], axis=-1)
-    ray = np.einsum("fba,fmb->fma", cam.R, np.einsum("fab,fmb->fma", np.linalg.inv(cam.K), pix))  # Rᵀ K⁻¹ x̃
-    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
-    rr = ray[..., :, None] * ray[..., None, :]  # (F, M, 3, 3)
-    eye = np.eye(3)
-    v = vis[..., None, None].astype(float)
-    # the rows that stay: on the ray (I − r rᵀ)(X − C) = 0, along it r rᵀ (X − X¹) = 0, undrawn X = X¹
-    Hd0 = v * ((w.ray ** 2) * (eye - rr) + (w.depth ** 2) * rr) + (1.0 - v) * (w.depth ** 2) * eye
-    g0 = (v[..., 0] * ((w.ray ** 2) * np.einsum("fmab,fb->fma", eye - rr, C) + (w.depth ** 2) * np.einsum("fmab,fmb->fma", rr, points))
-          + (1.0 - v[..., 0]) * (w.depth ** 2) * points)
-    # the pose prior: X_j − X_root = the prior's, for j ≠ root
-    rho = prior - prior[:, root:root + 1]
+    C = cam.centers()  # (F, 3)
+    Kinv = np.linalg.inv(cam.K)
+    P1 = np.ascontiguousarray(points.transpose(1, 0, 2))  # (M, F, 3)
     wp = w.pose ** 2
     others = np.array([j for j in range(M) if j != root], int)
-    Hd0[:, others] += wp * eye
-    Hd0[:, root] += wp * len(others) * eye
-    g0[:, others] += wp * rho[:, others]
-    g0[:, root] -= wp * rho[:, others].sum(axis=1)
+    eye = np.eye(3)
+    # the rows that do not change, per block of frames (their temporaries stay small): Hd0 (M, F, 3, 3),
+    # g0 (M, F, 3)
+    Hd0, g0 = np.empty((M, F, 3, 3)), np.empty((M, F, 3))
+    for lo in range(0, F, FRAME_BLOCK):
+        f = slice(lo, lo + FRAME_BLOCK)
+        pix = np.concatenate([np.where(vis[f, :, None], drawn[f], 0.0), np.ones(drawn[f].shape[:2] + (1,))], axis=-1)
+        ray = pix @ np.swapaxes(Kinv[f], -1, -2) @ cam.R[f]  # (n, M, 3): (Rᵀ K⁻¹ x̃)ᵀ
+        r = np.ascontiguousarray(ray.transpose(1, 0, 2))  # (M, n, 3)
+        r /= np.linalg.norm(r, axis=-1, keepdims=True)
+        v = vis[f].T[..., None]  # (M, n, 1)
+        rr = r[..., :, None] * r[..., None, :]  # (M, n, 3, 3)
+        # on the ray (I − r rᵀ)(X − C) = 0, along it r rᵀ (X − X¹) = 0, undrawn X = X¹
+        Hd0[:, f] = np.where(v[..., None], (w.ray ** 2) * (eye - rr) + (w.depth ** 2) * rr, (w.depth ** 2) * eye)
+        g0[:, f] = np.where(v, (w.ray ** 2) * (C[f] - r * (r * C[f]).sum(-1, keepdims=True))
+                            + (w.depth ** 2) * r * (r * P1[:, f]).sum(-1, keepdims=True), (w.depth ** 2) * P1[:, f])
+        # the pose prior: X_j − X_root = the prior's, for j ≠ root
+        rho = (prior[f] - prior[f, root:root + 1]).transpose(1, 0, 2)
+        Hd0[others, f] += wp * eye
+        Hd0[root, f] += wp * len(others) * eye
+        g0[others, f] += wp * rho[others]
+        g0[root, f] -= wp * rho[others].sum(axis=0)
     runs = {}  # foot marker -> (F,) its contacts numbered from 0, −1 where not planted
+    k2 = w.contact ** 2
     for j in range(M):
         on = contacts[:, j] >= 0
         if on.any():
             runs[j] = np.full(F, -1)
             runs[j][on] = np.unique(contacts[on, j], return_inverse=True)[1]
+            Hd0[j, on] += k2 * eye
     seg_a = np.array([a for a, _ in lengths], int)
     seg_c = np.array([c for _, c in lengths], int)
-    seg_L = np.stack([np.broadcast_to(np.asarray(v, float), (F,)) for v in lengths.values()], axis=1) if lengths else np.zeros((F, 0))
-    onehot = np.eye(M)
-    ends = onehot[seg_a] + onehot[seg_c]  # (S, M)
-    signs = onehot[seg_a] - onehot[seg_c]
-    at_root = seg_a == root
-    X = points.copy()
+    seg_L = (np.stack([np.broadcast_to(np.asarray(v, float), (F,)) for v in lengths.values()])
+             if lengths else np.zeros((0, F)))  # (S, F)
+    X = P1.copy()
     n_it = max(1, w.bone_iterations)
-    planted = None
+    feet = [j for j, lab in runs.items()]
+    planted = np.flatnonzero(np.any([runs[j] >= 0 for j in feet], axis=0)) if feet else np.zeros(0, int)
     for it in range(n_it):
-        Hd, g = Hd0.copy(), g0.copy()
-        Hp = np.zeros((F, M, 3, 3))  # block (j, parent j)
-        Hr = np.zeros((F, M, 3, 3))  # block (j, root)
-        Hr[:, others] = -wp * eye
-        # Newton on b² (|Δ| − L)², Δ = X_a − X_c, about the current Δ₀ = |Δ₀| d̂: b² (d̂d̂ᵀ + κ P⊥),
-        # κ = (|Δ₀| − L)/|Δ₀| where positive (P⊥ = I − d̂d̂ᵀ); without the curvature the rays may
-        # stretch a bone sideways freely (measured: bones 10 cm too long on a painted drawing).
-        # All segments at once (S of them), scattered onto the markers by one-hot matrices.
-        D0 = X[:, seg_a] - X[:, seg_c]  # (F, S, 3)
-        norm = np.maximum(np.linalg.norm(D0, axis=-1), 1e-9)
-        d = D0 / norm[..., None]
-        dd = d[..., :, None] * d[..., None, :]
-        kappa = np.maximum(0.0, (norm - seg_L) / norm)[..., None, None]
-        Q = (w.bone ** 2) * (dd + kappa * (eye - dd))  # (F, S, 3, 3)
-        t = (w.bone ** 2) * seg_L[..., None] * d
-        Hd += np.einsum("sm,fsab->fmab", ends, Q)
-        g += np.einsum("sm,fsa->fma", signs, t)
-        Hr[:, seg_c[at_root]] -= Q[:, at_root]
-        Hp[:, seg_c[~at_root]] -= Q[:, ~at_root]
-        k2 = w.contact ** 2
-        if it in (0, n_it - 1):  # the planted points solved exactly
-            X, planted = _solve_with_planted_points(Hd, Hp, Hr, g, order, parent, root, runs, k2)
-        else:  # in between each is its contact's mean of the current solution (one right-hand side)
+        exact = bool(feet) and it in (0, n_it - 1)  # the planted points solved exactly
+        if feet and not exact:  # in between each is its contact's mean of the current solution
+            mean = {}
             for j, lab in runs.items():
                 on = lab >= 0
                 q = np.zeros((lab.max() + 1, 3))
-                np.add.at(q, lab[on], X[on, j])
-                q /= np.bincount(lab[on])[:, None]
-                Hd[on, j] += k2 * eye
-                g[on, j] += k2 * q[lab[on]]
-            X = _solve_tree(Hd, Hp, Hr, g, order, parent, root)
-    return X
+                np.add.at(q, lab[on], X[j, on])
+                mean[j] = q / np.bincount(lab[on])[:, None]
+        Xn, Z = np.empty_like(X), []
+        # the frames are independent: each block of FRAME_BLOCK frames built, factored and solved on
+        # its own, its arrays in cache (the planted points couple them only through their own system)
+        for lo in range(0, F, FRAME_BLOCK):
+            f = slice(lo, lo + FRAME_BLOCK)
+            n = len(range(*f.indices(F)))
+            Hd, g = Hd0[:, f].copy(), g0[:, f].copy()
+            Hp = {}  # j -> (n, 3, 3): block (j, parent j) where the parent is not the root
+            Hr = {j: np.broadcast_to(-wp * eye, (n, 3, 3)) for j in others}  # block (j, root)
+            # Newton on b² (|Δ| − L)², Δ = X_a − X_c, about the current Δ₀ = |Δ₀| d̂: b² (d̂d̂ᵀ + κ P⊥),
+            # κ = (|Δ₀| − L)/|Δ₀| where positive (P⊥ = I − d̂d̂ᵀ); without the curvature the rays may
+            # stretch a bone sideways freely (measured: bones 10 cm too long on a painted drawing).
+            D0 = X[seg_a, f] - X[seg_c, f]  # (S, n, 3)
+            norm = np.maximum(np.linalg.norm(D0, axis=-1), 1e-9)
+            d = D0 / norm[..., None]
+            L = seg_L[:, f]
+            kappa = np.maximum(0.0, (norm - L) / norm)
+            Q = d[..., :, None] * (((w.bone ** 2) * (1.0 - kappa))[..., None, None] * d[..., None, :])  # (S, n, 3, 3)
+            Q[..., [0, 1, 2], [0, 1, 2]] += ((w.bone ** 2) * kappa)[..., None]  # b² (d̂d̂ᵀ + κ (I − d̂d̂ᵀ))
+            t = (w.bone ** 2) * L[..., None] * d
+            for s, (a, c) in enumerate(zip(seg_a, seg_c)):
+                Hd[a] += Q[s]
+                Hd[c] += Q[s]
+                g[a] += t[s]
+                g[c] -= t[s]
+                if a == root:
+                    Hr[c] = Hr[c] - Q[s]
+                else:
+                    Hp[c] = -Q[s]
+            if feet and not exact:
+                for j, lab in runs.items():
+                    on = lab[f] >= 0
+                    g[j, on] += k2 * mean[j][lab[f][on]]
+            fac = _TreeFactor(Hd, Hp, Hr, g, order, parent, root)
+            Xn[:, f] = fac.solve()
+            if exact:  # X's response to the planted points, at the planted frames of this block
+                here = planted[(planted >= lo) & (planted < lo + n)]
+                loads = {}
+                for k, j in enumerate(feet):
+                    Lj = np.zeros((len(here), 3, 3 * len(feet)))
+                    Lj[runs[j][here] >= 0, :, 3 * k:3 * k + 3] = k2 * eye
+                    loads[j] = Lj
+                Z.append(fac.solve_at(loads, here - lo))
+        if exact:
+            Z = {j: np.concatenate([z[j] for z in Z]) for j in range(M)}
+            _add_planted_points(Xn, Z, planted, {j: runs[j][planted] for j in feet})
+        X = Xn
+    return np.ascontiguousarray(X.transpose(1, 0, 2))
 
 
-def _solve_with_planted_points(Hd, Hp, Hr, g, order, parent, root, runs: dict[int, np.ndarray],
-                               k2: float) -> tuple[np.ndarray, dict[int, np.ndarray] | None]:
-    """The per-frame system plus, for each contact run r of foot marker j, the rows κ (X_j − q_r) with
-    q_r an unknown of its own (the planted point), solved exactly: the tree elimination with three
-    more right-hand sides per foot gives each frame's X as X_g + Σ_j X_j q (frames stay independent),
-    then the planted points' own equations Σ_{i ∈ r} (X_j(i) − q_r) = 0, a small sparse system over
-    the runs (runs of the two feet couple through the frames they share). Returns (X (F, M, 3), the
-    planted points {foot marker: (runs, 3)}, None without contacts)."""
+def _add_planted_points(X: np.ndarray, Z: dict[int, np.ndarray], frames: np.ndarray, lab: dict[int, np.ndarray]) -> None:
+    """The planted points solved exactly, and their loads added to X in place.
+
+    For each contact run r of foot marker j the rows κ (X_j − q_r) hold its frames at one planted
+    point q_r, an unknown of its own. X (M, F, 3) solves the system with κ² on each planted foot's
+    diagonal and no load from q (X_g); Z {marker: (n, 3, K)}, at the planted frames ``frames`` (n,),
+    is X's response to the planted points (K = 3 · feet columns, the feet in ``lab``'s order); lab
+    {foot: (n,) its run at those frames, −1 where not planted}. Then X = X_g + Z q, and q is
+    fixed by the planted points' own equations Σ_{i ∈ r} (X_j(i) − q_r) = 0: a small sparse
+    system over the runs (runs of two feet couple through the frames they share). The frames are
+    independent, so Z q is non-zero at the planted frames only."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.linalg import spsolve
 
-    feet = [j for j, lab in runs.items() if (lab >= 0).any()]
-    if not feet:
-        return _solve_tree(Hd, Hp, Hr, g, order, parent, root), None
-    F, M = g.shape[:2]
-    Hd = Hd.copy()
-    G = np.zeros((F, M, 3, 1 + 3 * len(feet)))
-    G[..., 0] = g
-    for n, j in enumerate(feet):
-        on = runs[j] >= 0
-        Hd[on, j] += k2 * np.eye(3)
-        G[on, j, :, 1 + 3 * n:4 + 3 * n] = k2 * np.eye(3)
-    # X's response to the planted points, needed at the feet only; X itself is solved again below with
-    # the planted points' loads (one right-hand side): the wide columns stay on the legs
-    wide = set()
-    for j in feet:  # the feet and the markers above them
-        while j in parent and j not in wide:
-            wide.add(j)
-            j = parent[j]
-        wide.add(j)
-    Z = _solve_tree(Hd, Hp, Hr, G, order, parent, root, wide=wide)  # (F, M, 3, 1 + 3 · feet)
+    feet = list(lab)
     base = [0]
     for j in feet:
-        base.append(base[-1] + int(runs[j].max()) + 1)
+        base.append(base[-1] + int(lab[j].max()) + 1)
     rows, cols, vals = [], [], []
     b = np.zeros(3 * base[-1])
     ii, jj = (a.ravel() for a in np.meshgrid(np.arange(3), np.arange(3), indexing="ij"))
     for n, j in enumerate(feet):
-        lab = runs[j]
-        on = np.flatnonzero(lab >= 0)
-        r = base[n] + lab[on]  # (k,) this foot's run of each planted frame
-        np.add.at(b, (3 * r[:, None] + np.arange(3)).ravel(), -Z[on, j, :, 0].ravel())
+        on = np.flatnonzero(lab[j] >= 0)
+        r = base[n] + lab[j][on]  # (k,) this foot's run of each planted frame
+        np.add.at(b, (3 * r[:, None] + np.arange(3)).ravel(), -X[j, frames[on]].ravel())
         for n2, j2 in enumerate(feet):
-            both = runs[j2][on] >= 0
-            r2 = base[n2] + runs[j2][on][both]
-            blk = Z[on[both], j, :, 1 + 3 * n2:4 + 3 * n2]  # (k, 3, 3): X_j's response to q of foot j2's run
+            both = lab[j2][on] >= 0
+            r2 = base[n2] + lab[j2][on][both]
+            blk = Z[j][on[both], :, 3 * n2:3 * n2 + 3]  # (k, 3, 3): X_j's response to q of foot j2's run
             if n2 == n:
                 blk = blk - np.eye(3)
             rows.append((3 * r[both][:, None] + ii).ravel())
@@ -309,13 +323,12 @@ def _solve_with_planted_points(Hd, Hp, Hr, g, order, parent, root, runs: dict[in
             vals.append(blk.reshape(len(r2), 9).ravel())
     A = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(len(b), len(b))).tocsc()
     q = np.atleast_1d(spsolve(A, b)).reshape(-1, 3)
-    loads = g.copy()
+    qn = np.zeros((3 * len(feet), len(frames)))  # the planted points stacked as Z's columns, per planted frame
     for n, j in enumerate(feet):
-        lab = runs[j]
-        on = lab >= 0
-        loads[on, j] += k2 * q[base[n] + lab[on]]
-    X = _solve_tree(Hd, Hp, Hr, loads, order, parent, root)
-    return X, {j: q[base[n]:base[n + 1]] for n, j in enumerate(feet)}
+        on = lab[j] >= 0
+        qn[3 * n:3 * n + 3, on] = q[base[n] + lab[j][on]].T
+    for j, Zj in Z.items():
+        X[j, frames] += np.einsum("nak,kn->na", Zj, qn)
 
 
 def _post_order(M: int, root: int, parent: dict[int, int]) -> list[int]:
@@ -329,68 +342,86 @@ def _post_order(M: int, root: int, parent: dict[int, int]) -> list[int]:
     return sorted((j for j in range(M) if j != root), key=lambda j: -depth[j])
 
 
-def _inv3(A: np.ndarray) -> np.ndarray:
-    """Inverses of 3 × 3 matrices A (..., 3, 3) by the adjugate over the determinant, elementwise over
-    the stack (numpy's batched ``inv`` calls LAPACK once per matrix: ×50 slower for 3 × 3 blocks)."""
-    a, b, c = A[..., 0, 0], A[..., 0, 1], A[..., 0, 2]
-    d, e, f = A[..., 1, 0], A[..., 1, 1], A[..., 1, 2]
-    g, h, i = A[..., 2, 0], A[..., 2, 1], A[..., 2, 2]
-    co = np.stack([e * i - f * h, c * h - b * i, b * f - c * e,
-                   f * g - d * i, a * i - c * g, c * d - a * f,
-                   d * h - e * g, b * g - a * h, a * e - b * d], axis=-1).reshape(A.shape)
-    det = a * co[..., 0, 0] + b * co[..., 1, 0] + c * co[..., 2, 0]
-    return co / det[..., None, None]
+class _TreeFactor:
+    """The per-frame block system of :func:`solve_markers_on_rays`, factored for several right-hand
+    sides: Hd (M, F, 3, 3) the diagonal blocks; Hp {j: (F, 3, 3)} each marker's block with its parent
+    (where the parent is not the root); Hr {j: (F, 3, 3)} with the root; g (M, F, 3) the first
+    right-hand side, reduced on the way (:meth:`solve` gives its X). Eliminated in ``order`` (leaves
+    first; each marker's block folds into its parent's and the root's, so there is no fill beyond
+    those), then solved back from the root: exact, O(F · M) with numpy over the frames — written out
+    because a dense or banded solve of the same system costs O(F · M³) (why no library call).
+    Overwrites Hd and g."""
+
+    def __init__(self, Hd: np.ndarray, Hp: dict, Hr: dict, g: np.ndarray, order: list[int], parent: dict[int, int],
+                 root: int):
+        self.order, self.parent, self.root = order, parent, root
+        # per marker: S (its reduced block's inverse), A (its block with the parent, or None), B (its
+        # reduced block with the root)
+        self.S = {}
+        self.A = {j: Hp.get(j) if parent.get(j, root) != root else None for j in order}
+        self.B = {j: np.array(Hr[j], dtype=float) for j in order}
+        T = lambda A: np.swapaxes(A, -1, -2)  # noqa: E731
+        for j in order:
+            Sj = inv3(Hd[j])
+            self.S[j] = Sj
+            B = self.B[j]
+            A = self.A[j]
+            if A is not None:  # one product for the three blocks it reduces: AᵀS [A | B | g_j]
+                p = parent[j]
+                R = (T(A) @ Sj) @ np.concatenate([A, B, g[j][..., None]], axis=-1)
+                Hd[p] -= R[..., :3]
+                self.B[p] -= R[..., 3:6]
+                g[p] -= R[..., 6]
+            R = (T(B) @ Sj) @ np.concatenate([B, g[j][..., None]], axis=-1)
+            Hd[root] -= R[..., :3]
+            g[root] -= R[..., 3]
+        self.S_root = inv3(Hd[root])
+        self.g = g
+
+    def solve(self) -> np.ndarray:
+        """X (M, F, 3) for the right-hand side g given to the factorisation."""
+        root = self.root
+        X = np.empty(self.g.shape)
+        X[root] = _mv(self.S_root, self.g[root])
+        for j in reversed(self.order):
+            rhs = self.g[j] - _mv(self.B[j], X[root])
+            if self.A[j] is not None:
+                rhs -= _mv(self.A[j], X[self.parent[j]])
+            X[j] = _mv(self.S[j], rhs)
+        return X
+
+    def solve_at(self, loads: dict[int, np.ndarray], frames: np.ndarray) -> dict[int, np.ndarray]:
+        """X at the given frames only, {j: (n, 3, K)} for every marker, for loads at a few markers
+        {j: (n, 3, K)} on those frames (zero elsewhere: carried down only where they are)."""
+        sub = object.__new__(_TreeFactor)
+        sub.order, sub.parent, sub.root = self.order, self.parent, self.root
+        sub.S = {j: S[frames] for j, S in self.S.items()}
+        sub.A = {j: None if A is None else A[frames] for j, A in self.A.items()}
+        sub.B = {j: B[frames] for j, B in self.B.items()}
+        sub.S_root = self.S_root[frames]
+        return sub._solve(dict(loads))
+
+    def _solve(self, g: dict) -> dict:
+        """Down then back, for right-hand sides {j: (F, 3, K)} (markers absent have none)."""
+        root, T = self.root, (lambda A: np.swapaxes(A, -1, -2))
+        g = {j: np.array(v, dtype=float) for j, v in g.items()}
+        for j in self.order:  # down: each marker's load folded into its parent's and the root's
+            if j not in g:
+                continue
+            y = self.S[j] @ g[j]
+            if self.A[j] is not None:
+                p = self.parent[j]
+                g[p] = g[p] - T(self.A[j]) @ y if p in g else -(T(self.A[j]) @ y)
+            g[root] = g[root] - T(self.B[j]) @ y if root in g else -(T(self.B[j]) @ y)
+        X = {root: self.S_root @ g[root]}
+        for j in reversed(self.order):  # back from the root
+            rhs = g[j] - self.B[j] @ X[root] if j in g else -(self.B[j] @ X[root])
+            if self.A[j] is not None:
+                rhs = rhs - self.A[j] @ X[self.parent[j]]
+            X[j] = self.S[j] @ rhs
+        return X
 
 
-def _solve_tree(Hd, Hp, Hr, g, order, parent, root, wide: set[int] | None = None) -> np.ndarray:
-    """:func:`_solve_frames` in blocks of FRAME_BLOCK frames (the frames are independent; a block's
-    arrays stay in cache)."""
-    F = g.shape[0]
-    if F <= FRAME_BLOCK:
-        return _solve_frames(Hd, Hp, Hr, g, order, parent, root, wide)
-    return np.concatenate([_solve_frames(Hd[lo:lo + FRAME_BLOCK], Hp[lo:lo + FRAME_BLOCK], Hr[lo:lo + FRAME_BLOCK],
-                                         g[lo:lo + FRAME_BLOCK], order, parent, root, wide)
-                           for lo in range(0, F, FRAME_BLOCK)])
-
-
-def _solve_frames(Hd, Hp, Hr, g, order, parent, root, wide: set[int] | None = None) -> np.ndarray:
-    """Solve the per-frame block system (module docstring of :func:`solve_markers_on_rays`): Hd (F, M,
-    3, 3) the diagonal blocks, Hp (F, M, 3, 3) each marker's block with its parent, Hr with the root,
-    g (F, M, 3) or (F, M, 3, K) for K right-hand sides; eliminated in ``order`` (leaves first).
-    Returns X shaped as g. With K > 1 only the first right-hand side is solved for every marker when
-    ``wide`` is given: the others (loads at some markers only) are carried only where they are non-zero
-    on the way down, and solved back only for the markers in ``wide`` (and the root); elsewhere their
-    columns are left zero."""
-    single = g.ndim == 3
-    Hd, Hr, g = Hd.copy(), Hr.copy(), (g[..., None] if single else g).copy()
-    F, M = g.shape[:2]
-    T = lambda A: np.swapaxes(A, -1, -2)  # noqa: E731
-    live = np.ones(M, bool) if wide is None else np.abs(g[..., 1:]).reshape(F, M, -1).max(axis=(0, 2)) > 0
-    S = {}
-    for j in order:
-        Sj = _inv3(Hd[:, j])
-        S[j] = Sj
-        p = parent.get(j)
-        B = Hr[:, j]
-        cols = slice(None) if live[j] else slice(0, 1)
-        if p is not None and p != root:
-            A = Hp[:, j]
-            AS = T(A) @ Sj
-            Hd[:, p] -= AS @ A
-            Hr[:, p] -= AS @ B
-            g[:, p, :, cols] -= AS @ g[:, j, :, cols]
-            live[p] |= live[j]
-        BS = T(B) @ Sj
-        Hd[:, root] -= BS @ B
-        g[:, root, :, cols] -= BS @ g[:, j, :, cols]
-        live[root] |= live[j]
-    X = np.zeros(g.shape)
-    X[:, root] = _inv3(Hd[:, root]) @ g[:, root]
-    for j in reversed(order):
-        cols = slice(None) if wide is None or j in wide else slice(0, 1)
-        p = parent.get(j)
-        rhs = g[:, j, :, cols] - Hr[:, j] @ X[:, root, :, cols]
-        if p is not None and p != root:
-            rhs = rhs - Hp[:, j] @ X[:, p, :, cols]
-        X[:, j, :, cols] = S[j] @ rhs
-    return X[..., 0] if single else X
+def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A (..., 3, 3) times x (..., 3)."""
+    return (A @ x[..., None])[..., 0]

@@ -28,7 +28,7 @@ from ..config import FRAME_BLOCK, SKELETON_WEIGHTS, SkeletonWeights
 from ..core.camera import view_rotation
 from ..core.markers import LIMBS, ResolvedProfile
 from ..core.motion import Motion
-from ..core.rotations import rotation_y
+from ..core.rotations import nearest_rotation, rotation_y
 from ..core.sampling import frame_weights, sample_frames
 from ..errors import EstimationError
 
@@ -152,16 +152,21 @@ def solve_skeleton_markers(
 
 
 def sample_motion(motion: Motion, times: np.ndarray, fps: float) -> Motion:
-    """The motion at fractional frames (root linear, rotations by normalised quaternion blending)."""
+    """The motion at fractional frames (root linear, rotations by normalised quaternion blending), in
+    blocks of FRAME_BLOCK drawn frames (the quaternion temporaries stay small: fresh memory is what
+    costs at 20,000 frames, measured)."""
     lo, hi, w = frame_weights(times, motion.n_frames)
     root = sample_frames(motion.root_translation, times)
     J = motion.skeleton.n_joints
     q = Rotation.from_matrix(motion.rotations.reshape(-1, 3, 3)).as_quat().reshape(-1, J, 4)  # each source frame once
-    q0, q1 = q[lo], q[hi]
-    q1 = np.where((q0 * q1).sum(-1, keepdims=True) < 0, -q1, q1)
-    q = (1 - w)[:, None, None] * q0 + w[:, None, None] * q1
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    rot = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(-1, J, 3, 3)
+    rot = np.empty((len(lo), J, 3, 3))
+    for a in range(0, len(lo), FRAME_BLOCK):
+        f = slice(a, a + FRAME_BLOCK)
+        q0, q1, wf = q[lo[f]], q[hi[f]], w[f, None, None]
+        q1[np.einsum("fjk,fjk->fj", q0, q1) < 0] *= -1.0  # the shorter way round (q1 is a copy)
+        qf = (1 - wf) * q0 + wf * q1
+        qf /= np.linalg.norm(qf, axis=-1, keepdims=True)
+        rot[f] = Rotation.from_quat(qf.reshape(-1, 4)).as_matrix().reshape(-1, J, 3, 3)
     jt = None
     if motion.joint_translations is not None:
         jt = sample_frames(motion.joint_translations, times)
@@ -201,13 +206,8 @@ def _align(v: np.ndarray, u: np.ndarray) -> np.ndarray:
         ang = np.arctan2(s, c)
         axis = np.where(s[:, None] > 1e-12, axis / np.maximum(s, 1e-12)[:, None], 0.0)
         return Rotation.from_rotvec(axis * ang[:, None]).as_matrix()
-    H = np.einsum("fka,fkb->fab", v, u)
-    U, _, Vt = np.linalg.svd(H)
-    d = np.sign(np.linalg.det(np.einsum("fba,fcb->fac", Vt, U)))
-    D = np.zeros((F, 3, 3))
-    D[:, 0, 0] = D[:, 1, 1] = 1.0
-    D[:, 2, 2] = d
-    return np.einsum("fba,fbc,fdc->fad", Vt, D, U)
+    H = np.swapaxes(v, -1, -2) @ u  # Σ_k v_k u_kᵀ
+    return nearest_rotation(np.swapaxes(H, -1, -2))  # Kabsch: V diag(1, 1, ±1) Uᵀ for H = U S Vᵀ
 
 
 def markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, ...], markers: np.ndarray) -> Motion:
@@ -222,21 +222,24 @@ def markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, 
 
     Each frame's rotations are its own: computed in blocks of FRAME_BLOCK frames (in cache).
     """
-    F = base.n_frames
-    if F <= FRAME_BLOCK:
-        return _markers_to_motion(base, profile, names, markers)
-    rot = np.concatenate([_markers_to_motion(base.slice(lo, lo + FRAME_BLOCK), profile, names,
-                                             markers[lo:lo + FRAME_BLOCK]).rotations for lo in range(0, F, FRAME_BLOCK)])
-    return Motion(base.fps, base.skeleton, base.root_translation, rot, base.joint_translations)
+    F, J = base.rotations.shape[:2]
+    rot, pos = base.rotations.copy(), np.empty((F, J, 3))
+    for lo in range(0, F, FRAME_BLOCK):
+        f = slice(lo, lo + FRAME_BLOCK)
+        _markers_to_motion(base.slice(lo, lo + FRAME_BLOCK), profile, names, markers[f], rot[f], pos[f])
+    # the pass computed the joints' world positions on the way: kept as the motion's (the same sums; a
+    # second pass would cost as much again)
+    return Motion(base.fps, base.skeleton, base.root_translation, rot, base.joint_translations).with_positions(pos)
 
 
-def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, ...], markers: np.ndarray) -> Motion:
-    """:func:`markers_to_motion` of one block of frames."""
+def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, ...], markers: np.ndarray,
+                       rot: np.ndarray, pos: np.ndarray) -> None:
+    """:func:`markers_to_motion` of one block of frames, written into rot (F, J, 3, 3) (holding the
+    base's rotations on entry), and the joints' world positions pos (F, J, 3) under them."""
     skel = base.skeleton
     F, J = base.rotations.shape[:2]
     joint_of = {profile.joint_of(m): k for k, m in enumerate(names) if m in profile.markers}
     nxt = _next_markers(skel.parents, joint_of)
-    rot = base.rotations.copy()
     jt = base.joint_translations
 
     def offset(j: int) -> np.ndarray:  # (F, 3, 1) joint j's local offset from its parent
@@ -256,9 +259,8 @@ def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str,
     # One pass root outwards (forward kinematics with each marker joint turned as it is reached): a
     # joint's parents are final when it is, so its turn sees the same chain as a fresh forward
     # kinematics would (a pass per joint instead would cost J passes).
-    ori = np.empty((F, J, 3, 3))
-    pos = np.empty((F, J, 3))
     eye = np.broadcast_to(np.eye(3), (F, 3, 3))
+    ori = np.empty((F, J, 3, 3))  # the joints' world orientations
     for j in range(J):
         p = int(skel.parents[j])
         G = eye if p < 0 else ori[:, p]
@@ -270,7 +272,6 @@ def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str,
             Q = _align(v, u)  # world-frame turn at joint j
             rot[:, j] = np.swapaxes(G, -1, -2) @ Q @ G @ rot[:, j]
         ori[:, j] = G @ rot[:, j]
-    return Motion(base.fps, skel, base.root_translation, rot, base.joint_translations)
 
 
 @dataclass(frozen=True, eq=False)
@@ -298,4 +299,8 @@ def place(motion: Motion, yaw_deg: float, centre: np.ndarray, offsets: np.ndarra
     rot = motion.rotations.copy()
     rot[:, 0] = R @ rot[:, 0]
     jt = None if motion.joint_translations is None else motion.joint_translations * scale
-    return Motion(motion.fps, motion.skeleton.scaled(scale), root, rot, jt)
+    placed = Motion(motion.fps, motion.skeleton.scaled(scale), root, rot, jt)
+    pos = motion.known_positions()
+    if pos is not None:  # the joints moved by the same map
+        placed.with_positions(scale * (pos - centre) @ R.T + centre + offsets[:, None])
+    return placed
