@@ -13,7 +13,7 @@ from .errors import InputError
 __all__ = ["REFINE_SPANS", "REFINE_STEPS", "DEGENERATE_WARP", "SEARCH_AZIMUTHS", "SEARCH_ELEVATIONS", "SEARCH_BAND", "SEARCH_MIN_BAND", "SEARCH_SCALES",
            "SEARCH_MAX_RATE", "REFINE_EXTRA", "REFINE_AZIMUTHS", "REFINE_ELEVATIONS",
            "REFINE_MARGIN", "REFINE_SHIFT", "SEGMENT_OVERLAP", "LB_CELLS", "SkeletonWeights", "SKELETON_WEIGHTS", "Tolerances", "TOL", "ScanSettings", "SCAN_SETTINGS", "PointWeights", "POINT_WEIGHTS", "DEFAULT_LIMB_RADII", "CameraWeights", "RegistrationWeights", "CAMERA_WEIGHTS", "REGISTRATION_WEIGHTS",
-           "DEFAULT_FOCAL_FACTOR", "FRAME_BLOCK", "OutputRules", "OUTPUT_RULES", "WarpSettings", "WARP_SETTINGS", "PLAUSIBLE_DEPTH_RATIO", "JsonLimits", "JSON_LIMITS", "InputLimits", "INPUT_LIMITS"]
+           "DEFAULT_FOCAL_FACTOR", "FRAME_BLOCK", "FRAME_THREADS", "OutputRules", "OUTPUT_RULES", "WarpSettings", "WARP_SETTINGS", "PLAUSIBLE_DEPTH_RATIO", "JsonLimits", "JSON_LIMITS", "InputLimits", "INPUT_LIMITS"]
 
 #: The fitted prior's median depth may differ from the depth the drawing's size implies (focal × 3D
 #: spread / 2D spread) by at most this factor before celproxy warns (a wrong camera or a runaway fit).
@@ -26,6 +26,9 @@ DEFAULT_FOCAL_FACTOR: float = 1.4
 #: closed form and joint angles): blocks of this size keep the arrays in cache, so the time grows with
 #: the frames and not faster (measured at 20,000 frames: the closed form 0.42 -> 0.25 s).
 FRAME_BLOCK: int = 2048
+#: ... and the threads over such blocks (celproxy.core.blocks; at most OMP_NUM_THREADS and the cores):
+#: level 3's markers at 20,000 frames 1.25 -> 0.95 s on 2 cores (measured).
+FRAME_THREADS: int = 2
 
 #: Drawn markers a frame (with its window) needs, not all on one line, for a camera to be estimated or
 #: the prior registered under a known one; and a drawing shares with its prior for the fit to start.

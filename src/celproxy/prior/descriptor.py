@@ -321,8 +321,13 @@ def retarget_upper_body(
     parents = subset_parents(prior_names)
     out = prior2d.copy()
     seen = np.isfinite(drawing).all(axis=-1)  # (F, M)
-    patterns, group = np.unique(seen, axis=0, return_inverse=True)
-    for k, pattern in enumerate(patterns):  # the frames that show the same markers, together
+    # the frames that show the same markers, together: each frame's pattern packed into bytes and read
+    # as one key (numpy's unique over boolean rows sorts them as records: 90 ms at 20,000 frames)
+    bits = np.packbits(seen, axis=1)
+    bits = np.pad(bits, ((0, 0), (0, -bits.shape[1] % 8)))
+    keys = bits.view(np.uint64) if bits.shape[1] == 8 else bits.view(np.dtype((np.void, bits.shape[1])))
+    _, first, group = np.unique(keys.reshape(F), return_index=True, return_inverse=True)
+    for k, pattern in enumerate(seen[first]):
         frames = np.flatnonzero(group.reshape(-1) == k)
         out[frames] = _retarget_frames(prior2d[frames], drawing[frames], pattern, upper, parents)
     return out

@@ -37,7 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import FRAME_BLOCK, SKELETON_WEIGHTS, SkeletonWeights
+from ..config import SKELETON_WEIGHTS, SkeletonWeights
+from ..core.blocks import frame_blocks, map_blocks
 from ..core.camera import Camera
 from ..core.markers import mirror_name
 from ..core.rotations import inv3
@@ -194,8 +195,7 @@ def solve_markers_on_rays(drawn: np.ndarray, camera: Camera, points: np.ndarray,
     # the rows that do not change, per block of frames (their temporaries stay small): Hd0 (M, F, 3, 3),
     # g0 (M, F, 3)
     Hd0, g0 = np.empty((M, F, 3, 3)), np.empty((M, F, 3))
-    for lo in range(0, F, FRAME_BLOCK):
-        f = slice(lo, lo + FRAME_BLOCK)
+    for f in frame_blocks(F):
         pix = np.concatenate([np.where(vis[f, :, None], drawn[f], 0.0), np.ones(drawn[f].shape[:2] + (1,))], axis=-1)
         ray = pix @ np.swapaxes(Kinv[f], -1, -2) @ cam.R[f]  # (n, M, 3): (Rᵀ K⁻¹ x̃)ᵀ
         r = np.ascontiguousarray(ray.transpose(1, 0, 2))  # (M, n, 3)
@@ -237,12 +237,12 @@ def solve_markers_on_rays(drawn: np.ndarray, camera: Camera, points: np.ndarray,
                 q = np.zeros((lab.max() + 1, 3))
                 np.add.at(q, lab[on], X[j, on])
                 mean[j] = q / np.bincount(lab[on])[:, None]
-        Xn, Z = np.empty_like(X), []
-        # the frames are independent: each block of FRAME_BLOCK frames built, factored and solved on
-        # its own, its arrays in cache (the planted points couple them only through their own system)
-        for lo in range(0, F, FRAME_BLOCK):
-            f = slice(lo, lo + FRAME_BLOCK)
-            n = len(range(*f.indices(F)))
+        Xn = np.empty_like(X)
+
+        # the frames are independent: each block of frames built, factored and solved on its own, its
+        # arrays in cache (the planted points couple them only through their own system)
+        def block(f: slice):
+            lo, n = f.start, f.stop - f.start
             Hd, g = Hd0[:, f].copy(), g0[:, f].copy()
             Hp = {}  # j -> (n, 3, 3): block (j, parent j) where the parent is not the root
             Hr = {j: np.broadcast_to(-wp * eye, (n, 3, 3)) for j in others}  # block (j, root)
@@ -279,7 +279,9 @@ def solve_markers_on_rays(drawn: np.ndarray, camera: Camera, points: np.ndarray,
                     Lj = np.zeros((len(here), 3, 3 * len(feet)))
                     Lj[runs[j][here] >= 0, :, 3 * k:3 * k + 3] = k2 * eye
                     loads[j] = Lj
-                Z.append(fac.solve_at(loads, here - lo))
+                return fac.solve_at(loads, here - lo)
+            return None
+        Z = map_blocks(block, F)
         if exact:
             Z = {j: np.concatenate([z[j] for z in Z]) for j in range(M)}
             _add_planted_points(Xn, Z, planted, {j: runs[j][planted] for j in feet})

@@ -25,6 +25,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..config import FRAME_BLOCK, SKELETON_WEIGHTS, SkeletonWeights
+from ..core.blocks import map_blocks
 from ..core.camera import view_rotation
 from ..core.markers import LIMBS, ResolvedProfile
 from ..core.motion import Motion
@@ -220,13 +221,11 @@ def markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, 
     profile : which joint carries each marker; names : (M,) the columns of ``markers``
     markers : (F, M, 3) float, metres, in the prior's world
 
-    Each frame's rotations are its own: computed in blocks of FRAME_BLOCK frames (in cache).
+    Each frame's rotations are its own: computed in blocks of frames (celproxy.core.blocks).
     """
     F, J = base.rotations.shape[:2]
     rot, pos = base.rotations.copy(), np.empty((F, J, 3))
-    for lo in range(0, F, FRAME_BLOCK):
-        f = slice(lo, lo + FRAME_BLOCK)
-        _markers_to_motion(base.slice(lo, lo + FRAME_BLOCK), profile, names, markers[f], rot[f], pos[f])
+    map_blocks(lambda f: _markers_to_motion(base.slice(f.start, f.stop), profile, names, markers[f], rot[f], pos[f]), F)
     # the pass computed the joints' world positions on the way: kept as the motion's (the same sums; a
     # second pass would cost as much again)
     return Motion(base.fps, base.skeleton, base.root_translation, rot, base.joint_translations).with_positions(pos)
