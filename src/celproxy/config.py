@@ -195,6 +195,9 @@ class ScanSettings:
     #: ... when that side's half-width is at least this fraction of the limb's length (limbs are 0.1-0.35
     #: of their length wide; an axis along the figure's outline gives a fraction of that).
     one_sided_min_of_length: float = 0.08
+    #: Filled figures: a station whose axis point is off the figure measures the strip of figure nearest
+    #: it within this fraction of the limb's length (a marker beside a limb drawn as one thick stroke).
+    off_figure_of_length: float = 0.1
     #: At least this fraction of the stations of each side and end must find an edge.
     min_valid_fraction: float = 0.8
     #: The stations of one side and end disagree (an overlap) when their interquartile range exceeds

@@ -308,11 +308,54 @@ def test_char1_outline_drawing_matches_hand_measurements(use_mask):
 @needs_drawn
 @pytest.mark.parametrize("use_mask", [False, True])
 def test_char4_stick_figure_warns(use_mask):
+    """A stick figure: the outline scan finds no limb (each is one pen line) and warns for each; with
+    its mask (a silhouette a pen stroke wide around each line) the limbs are measured on the mask, the
+    strokes' half-widths (3-12 px; the figure is 216 px wide), where the markers sit beside the lines too."""
     img, mask, pts = character("char4")
     assert drawing_style(img, pts) == "line"
     scans = scan_limbs(img, pts, mask=mask if use_mask else None)
     limbs = {s.limb for s in scans}
     assert {"l_forearm", "r_forearm", "l_thigh", "r_shin"} <= limbs
-    for s in scans:
-        assert s.quad is None and s.half_widths is None, s.limb
-        assert s.warning.startswith(s.limb + ": ")
+    if not use_mask:
+        for s in scans:
+            assert s.quad is None and s.half_widths is None, s.limb
+            assert s.warning.startswith(s.limb + ": ")
+        return
+    limbs = [s for s in scans if s.limb != "torso"]
+    measured = [s for s in limbs if s.quad is not None]
+    assert len(measured) >= len(limbs) - 1
+    for s in measured:
+        assert 3.0 <= min(s.half_widths) and max(s.half_widths) <= 12.0, (s.limb, s.half_widths)
+    for s in limbs:
+        assert (s.quad is None) == (s.warning is not None) and (s.warning is None or s.warning.startswith(s.limb + ": "))
+
+
+def test_filled_limb_widened_at_one_station_keeps_its_narrow_stations():
+    """A painted limb with a blob of paint against it at one station near B (a hand, another limb): a
+    silhouette only widens at an overlap, so the narrowest stations (as many as must find an edge) give
+    the width when they agree; line art, where a stroke across would narrow it, still refuses."""
+    a, d, n = _frame(A, B)
+
+    def blob(t0, t1, out):  # paint against the limb's left side over t0..t1, out to ``out`` px
+        return np.array([a + t0 * d + 10 * n, a + t1 * d + 10 * n, a + t1 * d + out * n, a + t0 * d + out * n])
+
+    # the stations near B sit at 0.65, 0.6875, ..., 0.80: the first two run into paint (45 and 20 px),
+    # so the five disagree, and the four narrowest agree
+    img = _render([(_limb_outline(A, B, _step(14, 12), _step(14, 12)), (120, 170, 40)),
+                   (blob(0.64, 0.66, 45), (120, 170, 40)), (blob(0.678, 0.697, 20), (120, 170, 40))])
+    (s,) = scan_limbs(img, POINTS, limbs=FOREARM, style="filled")
+    assert s.warning is None
+    assert s.half_widths == pytest.approx((14, 12), rel=0.15)
+
+
+def test_filled_stroke_beside_its_markers_is_measured():
+    """A limb drawn as one thick stroke (filled, 14 px wide) with its markers 9 px beside it (off the
+    figure) or along its edge: each station measures the strip nearest it, its half-width 7 px."""
+    for offset in (9.0, 6.0):
+        stroke = _limb_outline(A, B, lambda t: -offset + 7.0, lambda t: offset + 7.0)  # centred offset px right
+        (s,) = scan_limbs(_render([(stroke, (30, 30, 30))]), POINTS, limbs=FOREARM, style="filled")
+        assert s.warning is None, (offset, s.warning)
+        assert s.half_widths == pytest.approx((7.0, 7.0), abs=1.0), offset
+    far = _limb_outline(A, B, lambda t: -40.0, lambda t: 48.0)  # a stroke 44 px away: another limb's
+    (s,) = scan_limbs(_render([(far, (30, 30, 30))]), POINTS, limbs=FOREARM, style="filled")
+    assert s.quad is None

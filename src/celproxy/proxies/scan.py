@@ -263,6 +263,40 @@ def _spread(span: tuple[float, float], k: int) -> np.ndarray:
     return np.linspace(*span, k) if k > 1 else np.array([0.5 * (span[0] + span[1])])
 
 
+def _off_figure_stations(dist: np.ndarray, e: np.ndarray, r: np.ndarray, run: int, reach: float,
+                         min_side: float) -> None:
+    """Filled figures: a station whose axis point lies off the figure (markers a few pixels beside a
+    limb drawn as one thick stroke) measures the strip of figure nearest it along its normal, within
+    ``reach`` pixels, and one whose axis point lies within ``min_side`` of the figure's edge measures
+    the cross-section through it: its width, split evenly between the two sides. dist (side, end,
+    station) the first-edge distances, updated in place; e (side, end, station, sample) the edge field
+    along the rays (≥ 0 off the figure), r (sample,) their distances."""
+    off = (e[0, ..., 0] >= 0) & (e[1, ..., 0] >= 0)  # (end, station): the axis point is off the figure
+    for j, i in zip(*np.nonzero(off)):
+        best = None
+        for s in range(2):
+            inside = np.flatnonzero(e[s, j, i] < 0)
+            if not len(inside) or r[inside[0]] > reach:
+                continue
+            start = inside[0]
+            out = _first_edge(e[s, j, i, start:][None], r[start:] - r[start], run)[0]
+            if np.isfinite(out) and (best is None or r[start] < best[0]):
+                best = (r[start], out)
+        if best is not None:
+            dist[:, j, i] = 0.5 * best[1]
+    # an axis point inside the figure but at its edge (the marker line along one side of the stroke):
+    # the cross-section's width, split evenly
+    near = np.isfinite(dist).all(axis=0) & (dist.min(axis=0) < min_side)
+    dist[:, near] = 0.5 * dist[:, near].sum(axis=0)
+
+
+def _agree(widths: np.ndarray, settings: ScanSettings) -> bool:
+    """Whether a side's station widths agree: their interquartile range within ``max_spread`` of their
+    median plus ``spread_slack`` pixels."""
+    q1, q3 = np.percentile(widths, [25, 75])
+    return bool(q3 - q1 <= settings.max_spread * float(np.median(widths)) + settings.spread_slack)
+
+
 def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outside: float,
               image_side: float, settings: ScanSettings, filled: bool = False) -> LimbScan:
     d = b - a
@@ -285,6 +319,8 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
           + sides[:, None, None, None, None] * r[None, None, None, :, None] * n)
     e = _sample(field, xy, outside)
     dist = _first_edge(e.reshape(-1, len(r)), r, run).reshape(2, 2, k)  # (side, end, station)
+    if filled:
+        _off_figure_stations(dist, e, r, run, settings.off_figure_of_length * length, settings.min_side)
 
     side_name = ("left", "right")
     end_name = (limb.start, limb.end)
@@ -305,13 +341,16 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
                     against[s, j] = True
                 continue
             good = v[valid]
-            med = float(np.median(good))
-            q1, q3 = np.percentile(good, [25, 75])
-            if q3 - q1 > settings.max_spread * med + settings.spread_slack:
+            if not _agree(good, settings) and filled:
+                # a silhouette only widens where another part overlaps the limb (an arm at the
+                # shoulder, a foot at the ankle): the narrowest stations, as many as must find an edge,
+                # are the limb itself when they agree
+                good = np.sort(good)[:max(1, math.ceil(settings.min_valid_fraction * k))]
+            if not _agree(good, settings):
                 reasons[s, j] = (f"stations disagree on the {side_name[s]} near {end_name[j]} "
-                                 f"({np.min(good):.0f}–{np.max(good):.0f} px; an overlap?)")
+                                 f"({np.min(v[valid]):.0f}–{np.max(v[valid]):.0f} px; an overlap?)")
                 continue
-            values[s, j] = med
+            values[s, j] = float(np.median(good))
     both = ~np.isnan(values).any(axis=0)  # (end,): both sides measured
     one_sided = False
     if reasons:
@@ -372,7 +411,9 @@ def scan_limbs(
     points : ``{marker: (x, y)}`` or ``(names, (M, 2) array)``, pixels; NaN = not drawn.
     mask : (H, W) array, optional; nonzero on the figure. With ``style="filled"`` the edge is
         ``mask == 0``; with ``"line"`` the mask's boundary also ends the search.
-    style : ``"line"``, ``"filled"`` or ``"auto"`` (:func:`drawing_style` over the limbs' axes).
+    style : ``"line"``, ``"filled"`` or ``"auto"`` (:func:`drawing_style` over the limbs' axes). Line
+        art with a mask: a limb the outline scan cannot measure is measured on the mask (the figure's
+        silhouette, the outline's outer side).
     limbs : the limbs to scan; those whose two markers are not both present are skipped.
 
     Returns
@@ -396,4 +437,11 @@ def scan_limbs(
             style = "line"  # every axis outside the image: nothing will be found anyway
     field, outside = _edge_field(img, m, style, settings)
     side = float(max(h, w))
-    return [_scan_one(lb, a, b, field, outside, side, settings, style == "filled") for lb, a, b in todo]
+    out = [_scan_one(lb, a, b, field, outside, side, settings, style == "filled") for lb, a, b in todo]
+    if m is not None and style == "line" and any(s.quad is None for s in out):
+        # line art with a mask: a limb the outline scan cannot measure (a stroke inside it, a limb drawn
+        # as one line) is measured on the mask, the figure's silhouette (the outline's outer side)
+        field, outside = _edge_field(img, m, "filled", settings)
+        out = [s if s.quad is not None else _scan_one(lb, a, b, field, outside, side, settings, True)
+               for s, (lb, a, b) in zip(out, todo)]
+    return out
