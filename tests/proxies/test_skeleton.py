@@ -282,3 +282,40 @@ def test_drawing_fitted_markers_match_an_independent_least_squares(scene):
           f"{np.abs(X - ref.x[:-3].reshape(F, M, 3)).max() * 1000:.3f} mm at most")
     assert cost_ours <= cost_ref * (1 + 1e-6) + 1e-12
     np.testing.assert_allclose(X, ref.x[:-3].reshape(F, M, 3), atol=5e-4)  # metres: half a millimetre
+
+
+@pytest.mark.parametrize("clip_name", ["cmu-cc/cmu_07_12_brisk_walk.bvh", None])
+def test_branch_offsets_follow_a_drawing_with_other_hips_and_shoulders(clip_name):
+    """A character whose hips sit wider and lower and whose shoulders sit higher than the rig's (markers
+    from the same motion on a rig with those offsets changed): the joint angles alone leave every
+    chain below the pelvis and chest off by centimetres; with the branch offsets fitted, the skeleton's
+    markers are the drawing's (the bundled sample's 100-joint rig too)."""
+    from pathlib import Path
+
+    from celproxy.core.motion import Motion
+    from celproxy.core.skeleton import Skeleton
+    from celproxy.proxies.skeleton import fit_branch_offsets, markers_to_motion
+
+    if clip_name is None:
+        import celproxy
+
+        clip = read_clip(Path(celproxy.__file__).parent / "data" / "sample" / "prior_walk_06_01.bvh")
+    else:
+        clip = read_clip(MOCAP / clip_name)
+    motion, prof = clip.motion.slice(0, 120), clip.profile
+    names = prof.markers
+    skel = motion.skeleton
+    offsets = skel.offsets.copy()
+    for m, change in (("l_hip", (1.4, 1.0, 1.0)), ("r_hip", (1.4, 1.0, 1.0)), ("l_shoulder", (1.0, 1.3, 1.0)),
+                      ("r_shoulder", (1.0, 1.3, 1.0))):
+        j = prof.joint_of(m)
+        offsets[j] = offsets[j] * np.array(change) + np.array([0.0, -0.03 if "hip" in m else 0.03, 0.0])
+    drawn_rig = Motion(motion.fps, Skeleton(skel.names, skel.parents, offsets, skel.end_sites), motion.root_translation,
+                       motion.rotations, motion.joint_translations)
+    X = drawn_rig.markers(prof)
+    gap = lambda m: np.linalg.norm(m.markers(prof) - X, axis=-1)  # noqa: E731
+    plain = gap(markers_to_motion(motion, prof, names, X))
+    fitted = gap(markers_to_motion(fit_branch_offsets(motion, prof, names, X), prof, names, X))
+    print(f"max gap: joint angles alone {plain.max() * 100:.1f} cm, branch offsets fitted {fitted.max() * 100:.2f} cm")
+    assert plain.max() > 0.02
+    assert fitted.max() < 0.2 * plain.max() and fitted.max() < 0.005

@@ -28,13 +28,14 @@ from ..config import FRAME_BLOCK, SKELETON_WEIGHTS, SkeletonWeights
 from ..core.blocks import map_blocks
 from ..core.camera import view_rotation
 from ..core.markers import LIMBS, ResolvedProfile
-from ..core.motion import Motion
+from ..core.motion import Motion, forward_kinematics
 from ..core.rotations import nearest_rotation, rotation_y
 from ..core.sampling import frame_weights, sample_frames
+from ..core.skeleton import Skeleton
 from ..errors import EstimationError
 
 __all__ = ["Subspace", "pca_subspace", "bone_lengths", "solve_skeleton_markers", "sample_motion",
-           "markers_to_motion", "SkeletonResult", "place", "marker_segments"]
+           "markers_to_motion", "SkeletonResult", "place", "marker_segments", "fit_branch_offsets"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -229,6 +230,75 @@ def markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, 
     # the pass computed the joints' world positions on the way: kept as the motion's (the same sums; a
     # second pass would cost as much again)
     return Motion(base.fps, base.skeleton, base.root_translation, rot, base.joint_translations).with_positions(pos)
+
+
+def _branch_bones(parents: np.ndarray, joint_of: dict[int, int]) -> list[tuple[int, int, int]]:
+    """(j, c, u) for each branching marker joint j (two or more marker joints next below it), each of
+    those c, and the first joint u on the path from j down to c that is on c's path alone (c itself
+    where the paths part at j's child)."""
+    out = []
+    for j, kids in _next_markers(parents, joint_of).items():
+        if len(kids) < 2:
+            continue
+        paths = {}
+        for c in kids:
+            path, q = [], c
+            while q != j:
+                path.append(q)
+                q = int(parents[q])
+            paths[c] = path[::-1]  # from below j down to c
+        for c, path in paths.items():
+            others = {q for o in kids if o != c for q in paths[o]}
+            u = next((q for q in path if q not in others), None)
+            if u is not None:
+                out.append((j, c, u))
+    return out
+
+
+def fit_branch_offsets(base: Motion, profile: ResolvedProfile, names: tuple[str, ...], markers: np.ndarray,
+                       rounds: int = 2, frames: int = 512) -> Motion:
+    """``base`` with the rest offsets below each branching marker joint fitted to the solved markers.
+
+    A marker joint with two or more marker joints next below it (a pelvis with its hips and spine, a
+    chest with its shoulders and neck) turns them together: their placement relative to each other is
+    the rig's (its hip width, its clavicles' angle), which the drawing need not share, and the joint
+    angles cannot make up for it (measured: a 100-joint rig on a drawn CMU walk, every chain below
+    the pelvis and chest 6-14 cm off the solved markers). For each such child c of a branching joint
+    j, the first bone on the path from j down to c that is c's alone (u) gets the offset that carries
+    the chain onto the solved c, on average: o_u = mean_i O_p(i)ᵀ (X_c − X_j − (P_p − P_j) − (P_c −
+    P_u)), with P, O the joints' world positions and orientations under the joint angles (p the
+    parent of u; the chain below u does not depend on o_u), over at most ``frames`` frames evenly
+    spread; the joint angles are solved again between ``rounds``. Fixed over the frames, so every bone
+    keeps one length.
+
+    markers : (F, M, 3) metres, the prior's world, in ``names`` columns (as :func:`markers_to_motion`).
+    """
+    skel = base.skeleton
+    joint_of = {profile.joint_of(m): k for k, m in enumerate(names) if m in profile.markers}
+    todo = _branch_bones(skel.parents, joint_of)
+    if not todo:
+        return base
+    F = base.n_frames
+    idx = np.unique(np.linspace(0, F - 1, min(F, frames)).round().astype(int))
+    X = markers[idx]
+    jt = None if base.joint_translations is None else base.joint_translations.copy()
+    offsets = skel.offsets.copy()
+    fitted = base
+    for _ in range(max(1, rounds)):
+        fitted = Motion(base.fps, Skeleton(skel.names, skel.parents, offsets.copy(), skel.end_sites), base.root_translation,
+                        base.rotations, jt)
+        sub = Motion(base.fps, fitted.skeleton, base.root_translation[idx], base.rotations[idx],
+                     None if jt is None else jt[idx])
+        m = markers_to_motion(sub, profile, names, X)
+        pos, ori = forward_kinematics(m.skeleton, m.root_translation, m.rotations, m.joint_translations)
+        for j, c, u in todo:
+            p = int(skel.parents[u])
+            gap = X[:, joint_of[c]] - X[:, joint_of[j]] - (pos[:, p] - pos[:, j]) - (pos[:, c] - pos[:, u])
+            offsets[u] = (np.swapaxes(ori[:, p], -1, -2) @ gap[..., None])[..., 0].mean(axis=0)
+            if jt is not None:
+                jt[:, u] = offsets[u]
+    return Motion(base.fps, Skeleton(skel.names, skel.parents, offsets, skel.end_sites), base.root_translation,
+                  base.rotations, jt)
 
 
 def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, ...], markers: np.ndarray,
