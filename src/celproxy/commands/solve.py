@@ -110,18 +110,19 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
         lines.insert(0, f"prior chosen from {chosen['library']}: {chosen['clip']} frames {prior_range} "
                         f"(search cost {chosen['cost']:.4f})")
     say(f"writing {output}")
-    written = ["proxy.json"]
     with output_folder(output, inputs=run.inputs, force=force) as tmp:
-        write_proxy(result.proxy, tmp / "proxy.json", prior_file=clip.name, view=view_d, prior_search=chosen)
-        # the camera written is the proxy's (the alignment's, over the drawing's frames)
-        written += write_align(replace(run, alignment=replace(al, camera=result.proxy.camera)), tmp)
-        atomic_write_json(tmp / "report.json", report)
-        atomic_write_text(tmp / "report.txt", "\n".join(lines) + "\n")
-        written += ["report.json", "report.txt"]
+        def others() -> list[str]:  # written while a long sequence's USD stage is written aside
+            write_proxy(result.proxy, tmp / "proxy.json", prior_file=clip.name, view=view_d, prior_search=chosen)
+            # the camera written is the proxy's (the alignment's, over the drawing's frames)
+            names = ["proxy.json"] + write_align(replace(run, alignment=replace(al, camera=result.proxy.camera)), tmp)
+            atomic_write_json(tmp / "report.json", report)
+            atomic_write_text(tmp / "report.txt", "\n".join(lines) + "\n")
+            return names + ["report.json", "report.txt"]
+
         from ..io.exports import write_exports
 
-        written += write_exports(result.proxy, None if result.skeleton is None else result.skeleton.motion, tmp,
-                                 usd_ascii=usd_ascii)
+        written = write_exports(result.proxy, None if result.skeleton is None else result.skeleton.motion, tmp,
+                                usd_ascii=usd_ascii, others=others)
     return SolveRun(result, [output / w for w in written], lines)
 
 

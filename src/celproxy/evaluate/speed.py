@@ -6,7 +6,9 @@ Run:  python -m celproxy.evaluate.speed [--sizes 200 2000 20000] [--data DIR]
 The drawing and the prior are those of ``benchmarks/bench_prior.py``: CMU 01_01 (forward jumps, 20
 markers) drawn at 24 fps from azimuth 70°, elevation 10° by a tracking camera, tiled back and forth
 to the frame count; the prior is the first 600 frames of CMU 131_03 (start-hop-stop). Each frame
-count runs in a fresh process, so its peak resident memory (``ru_maxrss``) is its own.
+count runs in a fresh process, so its peak resident memory (``ru_maxrss``) is its own; the USD
+writer's child process (from 4,000 frames on) reports its own peak (``child_peak_mb``), which runs
+beside the parent's during the export.
 
 Stages and their baselines (the ones the level issues name):
 
@@ -321,10 +323,15 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
         tmp = Path(tmp)
         # as `celproxy solve` writes them (the USD stage in a child process for a long sequence)
         (tmp / "solve").mkdir()
+        def json_too() -> list[str]:  # proxy.json, written as solve writes it: while the USD stage is aside
+            write_proxy(proxy, tmp / "solve" / "proxy.json", prior_file="prior.bvh", view={})
+            return ["proxy.json"]
+
         t0 = time.perf_counter()
-        write_proxy(proxy, tmp / "solve" / "proxy.json", prior_file="prior.bvh", view={})
-        write_exports(proxy, motion, tmp / "solve")
+        write_exports(proxy, motion, tmp / "solve", others=json_too)
         t_exp = time.perf_counter() - t0
+        # the USD stage's child process (a long sequence), beside this one during the export
+        row["child_peak_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
         # each file on its own, one after the other (for the per-file times and sizes)
         writers = (("proxy.json", lambda p: write_proxy(proxy, p, prior_file="prior.bvh", view={})),
                    ("proxy.glb", lambda p: write_proxy_glb(proxy, p)),

@@ -6,6 +6,7 @@ stage is written by a child process at the same time as the others
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from contextlib import nullcontext
 from pathlib import Path
 
@@ -17,10 +18,11 @@ __all__ = ["write_exports"]
 
 
 def write_exports(proxy: Proxy, motion: Motion | None, folder: str | os.PathLike, *, usd_ascii: bool = False,
-                  aside: bool | None = None) -> list[str]:
+                  aside: bool | None = None, others: Callable[[], list[str]] | None = None) -> list[str]:
     """Write the 3D files of ``proxy`` (and of the skeleton's ``motion``, if any) into ``folder``, each
-    atomically; returns their names. ``aside``: write the USD stage in a child process (default: from
-    ``OUTPUT_RULES.usd_aside_frames`` frames on)."""
+    atomically; returns their names, after those ``others()`` returns (a caller's own files, written
+    first, while the USD stage is written aside). ``aside``: write the USD stage in a child process
+    (default: from ``OUTPUT_RULES.usd_aside_frames`` frames on)."""
     from .bvh import write_bvh
     from .gltf import write_proxy_glb
     from .gltf_skin import write_skeleton_glb
@@ -30,8 +32,11 @@ def write_exports(proxy: Proxy, motion: Motion | None, folder: str | os.PathLike
     usd = "proxy.usda" if usd_ascii else "proxy.usdc"
     if aside is None:
         aside = proxy.n_frames >= OUTPUT_RULES.usd_aside_frames
-    written = ["proxy.glb", usd]
+    written = []
     with usd_written_aside(proxy, folder / usd) if aside else nullcontext():
+        if others is not None:
+            written += others()
+        written += ["proxy.glb", usd]
         write_proxy_glb(proxy, folder / "proxy.glb")
         if motion is not None:
             write_bvh(motion, folder / "skeleton.bvh")
