@@ -178,6 +178,12 @@ class ScanSettings:
     dark_contrast: float = 0.3
     #: Filled figures: a pixel is background when every channel is within this of the background colour.
     background_tolerance: float = 0.1
+    #: ... and a painted limb ends, inside the first background pixel, where its contrast with the paper
+    #: falls to this fraction of its largest across the edge's faint halo (34 widths measured by hand on
+    #: Watercolor-Man, benchmarks/bench_radii.py: at the first background pixel the half-widths were
+    #: 1.12x the hand's, 15/34 within 15 %; at 0.35 1.01x, 25/34, alike on either half of the frames;
+    #: 0.5 gave 0.96x)
+    paint_edge_fraction: float = 0.35
     #: The background colour is the median of a border strip this fraction of the image's smaller side
     #: wide (at least one pixel).
     border_of_image: float = 0.02

@@ -359,3 +359,21 @@ def test_filled_stroke_beside_its_markers_is_measured():
     far = _limb_outline(A, B, lambda t: -40.0, lambda t: 48.0)  # a stroke 44 px away: another limb's
     (s,) = scan_limbs(_render([(far, (30, 30, 30))]), POINTS, limbs=FOREARM, style="filled")
     assert s.quad is None
+
+
+def test_painted_edge_is_measured_inside_its_halo():
+    """A painted limb whose edge is soft (blurred over a few pixels, as watercolour and JPEG leave it): the
+    scan ends it where its contrast with the paper has fallen to ``paint_edge_fraction`` (0.35) of the
+    paint's, close to the drawn edge (0.4 σ outside it for a blur of σ px: 1 px here); the first
+    paper-coloured pixel lies well outside it."""
+    from dataclasses import replace
+
+    from PIL import ImageFilter
+
+    img = Image.fromarray(filled(_step(12, 12), _step(12, 12))).filter(ImageFilter.GaussianBlur(2.5))
+    (s,) = scan_limbs(np.asarray(img), POINTS, limbs=FOREARM, style="filled")
+    assert s.half_widths == pytest.approx((13, 13), abs=0.5)
+    # at the first paper-coloured pixel (fraction 0: the halo kept as paint) it is wider
+    (wide,) = scan_limbs(np.asarray(img), POINTS, limbs=FOREARM, style="filled",
+                         settings=replace(SCAN_SETTINGS, paint_edge_fraction=0.0))
+    assert min(wide.half_widths) > max(s.half_widths) + 1.5

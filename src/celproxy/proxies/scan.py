@@ -5,9 +5,10 @@ by walking outward from the 2D segment A→B, perpendicular to it, until the edg
 
 - line art (dark outlines on a light background, the interior light): the edge is the first *dark*
   pixel (the paper's "first black pixel"), i.e. the inner side of the outline;
-- filled, painted figures (the interior coloured): the edge is the first *background* pixel, a pixel
-  close to the background colour (estimated from the image border), or ``mask == 0`` when a
-  segmentation mask is given.
+- filled, painted figures (the interior coloured): the edge is where the paint ends, a little inside
+  the first *background* pixel (a pixel close to the background colour, estimated from the image
+  border): where the paint's contrast with the paper falls to ``paint_edge_fraction`` of its largest
+  across the edge's faint halo; or ``mask == 0`` when a segmentation mask is given.
 
 Each limb is scanned at several stations near each end (by default 20–35 % and 65–80 % of its length,
 away from the joints where limbs overlap), on both sides, and the median per side and end is kept.
@@ -297,8 +298,35 @@ def _agree(widths: np.ndarray, settings: ScanSettings) -> bool:
     return bool(q3 - q1 <= settings.max_spread * float(np.median(widths)) + settings.spread_slack)
 
 
+def _half_maximum(dist: np.ndarray, e: np.ndarray, r: np.ndarray, tol: float, fraction: float) -> np.ndarray:
+    """Painted figures: each ray's edge moved in from the first background pixel to where the paint's
+    contrast with the paper falls to ``fraction`` of its largest inside the limb, across the edge's
+    faint halo only (the samples between there and the background pixel; a light patch inside the limb,
+    away from the edge, is not crossed). dist (...) the first-background distances (NaN: none), e (...,
+    R) the field along the rays (tol − the colour distance from the background), r (R,) their
+    distances."""
+    out = dist.copy()
+    flat_d, flat_e = out.reshape(-1), e.reshape(-1, e.shape[-1])
+    for i in np.flatnonzero(np.isfinite(flat_d)):
+        k = int(np.searchsorted(r, flat_d[i]))  # the samples before the edge lie inside the limb
+        if k < 2:
+            continue
+        contrast = tol - flat_e[i, :k]
+        half = fraction * float(contrast.max())
+        if half <= tol:
+            continue
+        j = k - 1
+        while j > 0 and contrast[j] < half:  # back across the halo
+            j -= 1
+        if j == k - 1:
+            continue
+        c0, c1 = contrast[j], contrast[j + 1]  # c0 ≥ half > c1: the crossing between samples j and j + 1
+        flat_d[i] = r[j] + (c0 - half) / (c0 - c1) * (r[j + 1] - r[j])
+    return out
+
+
 def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outside: float,
-              image_side: float, settings: ScanSettings, filled: bool = False) -> LimbScan:
+              image_side: float, settings: ScanSettings, filled: bool = False, graded: bool = False) -> LimbScan:
     d = b - a
     length = float(np.hypot(*d))
     if length < settings.min_length:
@@ -319,6 +347,8 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
           + sides[:, None, None, None, None] * r[None, None, None, :, None] * n)
     e = _sample(field, xy, outside)
     dist = _first_edge(e.reshape(-1, len(r)), r, run).reshape(2, 2, k)  # (side, end, station)
+    if graded:
+        dist = _half_maximum(dist, e, r, settings.background_tolerance, settings.paint_edge_fraction)
     if filled:
         _off_figure_stations(dist, e, r, run, settings.off_figure_of_length * length, settings.min_side)
 
@@ -437,7 +467,8 @@ def scan_limbs(
             style = "line"  # every axis outside the image: nothing will be found anyway
     field, outside = _edge_field(img, m, style, settings)
     side = float(max(h, w))
-    out = [_scan_one(lb, a, b, field, outside, side, settings, style == "filled") for lb, a, b in todo]
+    graded = style == "filled" and m is None  # paint against paper, not a mask's yes or no
+    out = [_scan_one(lb, a, b, field, outside, side, settings, style == "filled", graded) for lb, a, b in todo]
     if m is not None and style == "line" and any(s.quad is None for s in out):
         # line art with a mask: a limb the outline scan cannot measure (a stroke inside it, a limb drawn
         # as one line) is measured on the mask, the figure's silhouette (the outline's outer side)
