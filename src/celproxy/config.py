@@ -262,6 +262,11 @@ class SkeletonWeights:
     contact: float = 10.0
     #: times the bone rows are linearised about the current solution and the system solved again
     bone_iterations: int = 4
+    #: the rig's offsets below a branching marker joint (a pelvis, a chest) fitted to the solved markers
+    #: (celproxy.proxies.skeleton.fit_branch_offsets): on this many frames at most, evenly spread, with
+    #: the joint angles solved again this many times
+    branch_frames: int = 512
+    branch_rounds: int = 2
     #: the quantile, over the frames, of a limb's level-1 length taken for its bone: a painted limb's
     #: drawn length varies from frame to frame; a bone longer than it is drawn can turn in depth to
     #: match it, one shorter cannot

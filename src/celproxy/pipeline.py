@@ -498,7 +498,7 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
         solved_prior_world = ((solved - centre - offsets[:, None]) / scale) @ R + centre
         base = _in_proportions(base, prior_profile, joint_names,
                                {key: v / scale for key, v in drawn_lengths.lengths.items()}, lengths)
-        base = fit_branch_offsets(base, prior_profile, joint_names, solved_prior_world)
+        base = fit_branch_offsets(base, prior_profile, joint_names, solved_prior_world, weights)
         motion = markers_to_motion(base, prior_profile, joint_names, solved_prior_world)
         # the root's path: per frame the translation that best carries the joints onto the solved
         # markers, the planted feet weighted as in the solve (the joint angles leave a small gap)

@@ -256,7 +256,7 @@ def _branch_bones(parents: np.ndarray, joint_of: dict[int, int]) -> list[tuple[i
 
 
 def fit_branch_offsets(base: Motion, profile: ResolvedProfile, names: tuple[str, ...], markers: np.ndarray,
-                       rounds: int = 2, frames: int = 512) -> Motion:
+                       weights: SkeletonWeights = SKELETON_WEIGHTS) -> Motion:
     """``base`` with the rest offsets below each branching marker joint fitted to the solved markers.
 
     A marker joint with two or more marker joints next below it (a pelvis with its hips and spine, a
@@ -267,9 +267,9 @@ def fit_branch_offsets(base: Motion, profile: ResolvedProfile, names: tuple[str,
     j, the first bone on the path from j down to c that is c's alone (u) gets the offset that carries
     the chain onto the solved c, on average: o_u = mean_i O_p(i)ᵀ (X_c − X_j − (P_p − P_j) − (P_c −
     P_u)), with P, O the joints' world positions and orientations under the joint angles (p the
-    parent of u; the chain below u does not depend on o_u), over at most ``frames`` frames evenly
-    spread; the joint angles are solved again between ``rounds``. Fixed over the frames, so every bone
-    keeps one length.
+    parent of u; the chain below u does not depend on o_u), over at most ``weights.branch_frames``
+    frames evenly spread; the joint angles are solved again between ``weights.branch_rounds``. Fixed
+    over the frames, so every bone keeps one length.
 
     markers : (F, M, 3) metres, the prior's world, in ``names`` columns (as :func:`markers_to_motion`).
     """
@@ -279,16 +279,13 @@ def fit_branch_offsets(base: Motion, profile: ResolvedProfile, names: tuple[str,
     if not todo:
         return base
     F = base.n_frames
-    idx = np.unique(np.linspace(0, F - 1, min(F, frames)).round().astype(int))
+    idx = np.unique(np.linspace(0, F - 1, min(F, weights.branch_frames)).round().astype(int))
     X = markers[idx]
     jt = None if base.joint_translations is None else base.joint_translations.copy()
     offsets = skel.offsets.copy()
-    fitted = base
-    for _ in range(max(1, rounds)):
-        fitted = Motion(base.fps, Skeleton(skel.names, skel.parents, offsets.copy(), skel.end_sites), base.root_translation,
-                        base.rotations, jt)
-        sub = Motion(base.fps, fitted.skeleton, base.root_translation[idx], base.rotations[idx],
-                     None if jt is None else jt[idx])
+    for _ in range(max(1, weights.branch_rounds)):
+        sub = Motion(base.fps, Skeleton(skel.names, skel.parents, offsets.copy(), skel.end_sites), base.root_translation[idx],
+                     base.rotations[idx], None if jt is None else jt[idx])
         m = markers_to_motion(sub, profile, names, X)
         pos, ori = forward_kinematics(m.skeleton, m.root_translation, m.rotations, m.joint_translations)
         for j, c, u in todo:
