@@ -118,10 +118,16 @@ def smooth_times(times: np.ndarray, half_window: int) -> np.ndarray:
     return np.maximum.accumulate((c[i + h + 1] - c[i - h]) / (2 * h + 1))
 
 
-def pose_distances(fd: np.ndarray, fp: np.ndarray) -> np.ndarray:
-    """Euclidean distances between every drawn feature (F, D) and every prior feature (S, D): (F, S)."""
-    d2 = (fd ** 2).sum(1)[:, None] + (fp ** 2).sum(1)[None, :] - 2.0 * fd @ fp.T
-    return np.sqrt(np.maximum(d2, 0.0))
+def pose_distances(fd: np.ndarray, fp: np.ndarray, squared: bool = False) -> np.ndarray:
+    """Euclidean distances between every drawn feature (F, D) and every prior feature (S, D): (F, S)
+    (their squares with ``squared``). Computed in place in one (F, S) array (38 MB at 20,000 drawn
+    frames; the plain expression made four, and the warp squared its square roots)."""
+    d2 = fd @ fp.T
+    d2 *= -2.0
+    d2 += (fd ** 2).sum(1)[:, None]
+    d2 += (fp ** 2).sum(1)[None, :]
+    np.maximum(d2, 0.0, out=d2)
+    return d2 if squared else np.sqrt(d2, out=d2)
 
 
 def warp_path(cost: np.ndarray, min_step: int, max_step: int, hold_penalty: float = 0.0) -> tuple[np.ndarray, float]:
@@ -237,7 +243,7 @@ def time_warp(
     if open_ends:
         lo, hi = steps_for(settings)
         if fp.shape[0] >= 1 + lo * (F - 1):
-            j, total = warp_path(pose_distances(fd, fp) ** 2, lo, hi, settings.hold_penalty ** 2)
+            j, total = warp_path(pose_distances(fd, fp, squared=True), lo, hi, settings.hold_penalty ** 2)
             times = smooth_times(src[j], settings.smoothing)
             path = np.stack([np.arange(F), j], axis=1)
             return TimeWarp(np.rint(times).astype(int), times, float(np.sqrt(total / (F * len(columns)))), path,
