@@ -226,7 +226,7 @@ def solve_markers_on_rays(drawn: np.ndarray, camera: Camera, points: np.ndarray,
              if lengths else np.zeros((0, F)))  # (S, F)
     X = P1.copy()
     n_it = max(1, w.bone_iterations)
-    feet = [j for j, lab in runs.items()]
+    feet = list(runs)
     planted = np.flatnonzero(np.any([runs[j] >= 0 for j in feet], axis=0)) if feet else np.zeros(0, int)
     for it in range(n_it):
         exact = bool(feet) and it in (0, n_it - 1)  # the planted points solved exactly

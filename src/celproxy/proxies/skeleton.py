@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..config import FRAME_BLOCK, SKELETON_WEIGHTS, SkeletonWeights
-from ..core.blocks import map_blocks
+from ..config import SKELETON_WEIGHTS, SkeletonWeights
+from ..core.blocks import frame_blocks, map_blocks
 from ..core.camera import view_rotation
 from ..core.markers import LIMBS, ResolvedProfile
 from ..core.motion import Motion, forward_kinematics
@@ -132,8 +132,7 @@ def solve_skeleton_markers(
     dV = {(a, c): Vm[a] - Vm[c] for a, c in pairs}
     dmu = {(a, c): mu[3 * a:3 * a + 3] - mu[3 * c:3 * c + 3] for a, c in pairs}
     X = np.empty((F, M, 3))
-    for lo in range(0, F, FRAME_BLOCK):  # the frames are independent: blocks that stay in cache
-        sl = slice(lo, min(lo + FRAME_BLOCK, F))
+    for sl in frame_blocks(F):  # the frames are independent: blocks that stay in cache
         n = sl.stop - sl.start
         b_in = (xm[sl] - (pel[sl] @ R2.T)[:, None]).reshape(n, -1)  # (n, 2M), without u
         rhs = (u ** 2) * (b_in - mu_in) @ RV + (w ** 2) * (rel_prior[sl].reshape(n, -1) - mu) @ V  # (n, P)
@@ -155,15 +154,14 @@ def solve_skeleton_markers(
 
 def sample_motion(motion: Motion, times: np.ndarray, fps: float) -> Motion:
     """The motion at fractional frames (root linear, rotations by normalised quaternion blending), in
-    blocks of FRAME_BLOCK drawn frames (the quaternion temporaries stay small: fresh memory is what
+    blocks of drawn frames (celproxy.core.blocks; the quaternion temporaries stay small: fresh memory is what
     costs at 20,000 frames, measured)."""
     lo, hi, w = frame_weights(times, motion.n_frames)
     root = sample_frames(motion.root_translation, times)
     J = motion.skeleton.n_joints
     q = Rotation.from_matrix(motion.rotations.reshape(-1, 3, 3)).as_quat().reshape(-1, J, 4)  # each source frame once
     rot = np.empty((len(lo), J, 3, 3))
-    for a in range(0, len(lo), FRAME_BLOCK):
-        f = slice(a, a + FRAME_BLOCK)
+    for f in frame_blocks(len(lo)):
         q0, q1, wf = q[lo[f]], q[hi[f]], w[f, None, None]
         q1[np.einsum("fjk,fjk->fj", q0, q1) < 0] *= -1.0  # the shorter way round (q1 is a copy)
         qf = (1 - wf) * q0 + wf * q1
