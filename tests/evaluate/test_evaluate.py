@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import struct
 
@@ -102,3 +103,20 @@ def test_breakdown_rule():
     assert at == 2 and "level-1" in why
     at, why = breakdown(clean, [(1, {"error": "EstimationError: no"})])
     assert at == 1 and "failed" in why
+
+
+def test_tree_peak_counts_a_child_process_beside_this_one():
+    """The speed benchmark's memory of this process and its children together: a child that holds
+    200 MB for a moment raises the sampled peak by about that much (and a fork is not counted twice)."""
+    import subprocess
+    import sys
+
+    from celproxy.evaluate.speed import TreePeak, _tree_rss_mb
+
+    if not _tree_rss_mb(os.getpid()):
+        pytest.skip("needs Linux's /proc")
+    alone = _tree_rss_mb(os.getpid())
+    with TreePeak() as tree:
+        subprocess.run([sys.executable, "-c", "import time; b = bytearray(200 * 2**20); b[::4096] = b'x' * len(b[::4096]); time.sleep(0.5)"],
+                       check=True)
+    assert 200 + 0.5 * alone < tree.peak_mb < alone + 200 + 150

@@ -557,9 +557,10 @@ def _speed_section(S: Settings, speed: list[dict], figs: dict, summary: dict) ->
         L += [_img("speed.png", "time per stage against the frame count"), ""]
         L += _growth(good)
         peak = max(good, key=lambda r: r["frames"])
-        child = peak.get("child_peak_mb") or 0.0
-        beside = (f"; the USD writer's child process peaked at {child:.0f} MB beside it during the export, "
-                  f"{peak['rss_end_mb'] + child:.0f} MB together at most" if child > 1.0 else "")
+        tree = peak.get("export_tree_peak_mb") or 0.0
+        beside = (f"; during the export, with the USD writer's child process beside it, the two held "
+                  f"{tree:.0f} MB together at most (their proportional set sizes, sampled every 10 ms), so "
+                  f"{max(tree, peak['rss_end_mb']):.0f} MB at most in all" if tree > 1.0 else "")
         L += [f"Peak memory: {peak['rss_end_mb']:.0f} MB at {peak['frames']:,} frames "
               f"(the process started the chain at {peak['rss_start_mb']:.0f} MB){beside}.", ""]
         summary["speed"] = {r["frames"]: {st: r["stages"][st]["seconds"] for st in r["stages"]} for r in good}

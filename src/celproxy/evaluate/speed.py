@@ -7,8 +7,10 @@ The drawing and the prior are those of ``benchmarks/bench_prior.py``: CMU 01_01 
 markers) drawn at 24 fps from azimuth 70°, elevation 10° by a tracking camera, tiled back and forth
 to the frame count; the prior is the first 600 frames of CMU 131_03 (start-hop-stop). Each frame
 count runs in a fresh process, so its peak resident memory (``ru_maxrss``) is its own; the USD
-writer's child process (from 4,000 frames on) reports its own peak (``child_peak_mb``), which runs
-beside the parent's during the export.
+writer's child process (from 4,000 frames on) runs beside it during the export, so the export is run
+a second time, untimed, with the memory of the two together sampled (``export_tree_peak_mb``, Linux:
+their proportional set sizes; ``ru_maxrss`` of a child counts the parent's pages it holds between its
+fork and its exec).
 
 Stages and their baselines (the ones the level issues name):
 
@@ -67,6 +69,54 @@ PRIOR_FRAMES = 600
 
 def _rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _tree_rss_mb(pid: int) -> float:
+    """The memory that process ``pid`` and all its descendants hold now (MB): the sum of their
+    proportional set sizes (Pss, Linux's /proc/PID/smaps_rollup), so that pages two processes share
+    (a child between its fork and its exec shows all of its parent's) count once; 0.0 where /proc is
+    not there, and a process that ends while it is read counts as 0."""
+    total, todo = 0.0, [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            with open(f"/proc/{p}/smaps_rollup") as fh:
+                total += next((int(line.split()[1]) for line in fh if line.startswith("Pss:")), 0) / 1024.0
+            for task in os.listdir(f"/proc/{p}/task"):
+                with open(f"/proc/{p}/task/{task}/children") as fh:
+                    todo += [int(c) for c in fh.read().split()]
+        except (OSError, ValueError):
+            continue
+    return total
+
+
+class TreePeak:
+    """The largest resident memory of this process and its children together (MB), sampled every
+    ``every`` seconds by a thread while the ``with`` block runs: ``ru_maxrss`` is per process, and the
+    USD writer's child runs beside the parent, so their peaks may or may not coincide. Linux only
+    (``peak_mb`` stays 0.0 elsewhere)."""
+
+    def __init__(self, every: float = 0.01) -> None:
+        self.every, self.peak_mb = every, 0.0
+
+    def __enter__(self) -> TreePeak:
+        import threading
+
+        self._stop = threading.Event()
+
+        def sample() -> None:
+            while True:
+                self.peak_mb = max(self.peak_mb, _tree_rss_mb(os.getpid()))
+                if self._stop.wait(self.every):
+                    return
+
+        self._thread = threading.Thread(target=sample, daemon=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
 
 
 def best_of(fn, repeats: int = 3):
@@ -330,8 +380,11 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
         t0 = time.perf_counter()
         write_exports(proxy, motion, tmp / "solve", others=json_too)
         t_exp = time.perf_counter() - t0
-        # the USD stage's child process (a long sequence), beside this one during the export
-        row["child_peak_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+        # again, for the memory of this process and the USD child together (sampled: the sampling thread
+        # reads /proc, which would slow the timed run)
+        with TreePeak() as tree:
+            write_exports(proxy, motion, tmp / "solve", others=json_too)
+        row["export_tree_peak_mb"] = tree.peak_mb
         # each file on its own, one after the other (for the per-file times and sizes)
         writers = (("proxy.json", lambda p: write_proxy(proxy, p, prior_file="prior.bvh", view={})),
                    ("proxy.glb", lambda p: write_proxy_glb(proxy, p)),

@@ -114,12 +114,14 @@ def camera_lens(K: np.ndarray, image_size: tuple[int, int]) -> dict[str, np.ndar
     }
 
 
-def build_proxy_stage(proxy: Proxy) -> Usd.Stage:
-    """The in-memory stage of ``proxy``, as :func:`write_proxy_usd` saves it."""
+def build_proxy_stage(proxy: Proxy, layer: Sdf.Layer | None = None) -> Usd.Stage:
+    """The stage of ``proxy``, as :func:`write_proxy_usd` saves it, on ``layer`` (an empty layer; default
+    a new in-memory crate layer)."""
     tr = proxy_tracks(proxy)
     F = tr.times.shape[0]
-    stage = Usd.Stage.CreateInMemory("proxy.usdc")  # crate data in memory: the faster to fill and to save
-    layer = stage.GetRootLayer()
+    if layer is None:
+        layer = Sdf.Layer.CreateAnonymous("proxy.usdc")  # crate data in memory: the faster to fill and to save
+    stage = Usd.Stage.Open(layer)
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
     stage.SetStartTimeCode(0.0)
@@ -196,12 +198,35 @@ def write_proxy_usd(proxy: Proxy, path: str | os.PathLike) -> None:
     fmt = USD_FORMATS.get(path.suffix.lower())
     if fmt is None:
         raise ValueError(f"{path.name}: a USD file ends in {', '.join(USD_FORMATS)}")
-    stage = build_proxy_stage(proxy)  # keep the stage alive while its layer is used
     with atomic_path(path, suffix=".usd") as tmp:
-        if not stage.GetRootLayer().Export(str(tmp), args={"format": fmt}):
+        # the layer made on its file and saved there: Export from a layer in memory held a second copy
+        # of the crate data while it wrote (measured: 44 MB more at 20,000 frames)
+        layer = Sdf.Layer.CreateNew(str(tmp), args={"format": fmt})
+        if layer is None:
+            raise OSError(f"usd-core could not create {tmp}")
+        stage = build_proxy_stage(proxy, layer)  # keep the stage alive while its layer is used
+        if not layer.Save():
             raise OSError(f"usd-core could not write {tmp}")
+        del stage, layer
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
+
+
+def _trim_heap() -> None:
+    """Give the heap that this process has freed back to the OS (glibc's ``malloc_trim``; nothing
+    elsewhere). glibc keeps freed small blocks for reuse, so after the JSON, glTF and BVH writers'
+    temporaries the process stays ~125 MB larger than it needs at 20,000 frames (measured) while the
+    USD child reaches its own peak beside it. No library call does this; ctypes reaches libc directly."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        trim = libc.malloc_trim
+    except (OSError, AttributeError):  # not glibc (macOS, musl): nothing to do
+        return
+    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
+    trim(0)
 
 
 @contextmanager
@@ -230,6 +255,7 @@ def usd_written_aside(proxy: Proxy, path: str | os.PathLike) -> Iterator[None]:
                 child.kill()
                 child.communicate()
                 raise
+            _trim_heap()  # while the child saves (its own peak), this process holds no freed heap
             _, err = child.communicate()
         if child.returncode != 0:
             lines = err.decode("utf-8", "replace").strip().splitlines()
