@@ -36,7 +36,9 @@ level-3 one, about a second per frame, on a twentieth of that) and scaled to the
 its note). Levels 1–3 and the export use the drawing's true camera
 at every size (the camera estimate is not available at 20,000 frames, see below), so every size does
 the same work. Each stage's time is the best of 3 runs at 200 frames, and of 1 above, except levels
-1–3: the best of 2 at every size (their seconds add up to one budget, on a shared machine).
+1–3 and the DTW: the best of 2 at every size (levels 1–3: their seconds add up to one budget, on a
+shared machine; the DTW: its growth from 2,000 to 20,000 frames is judged on a few hundred
+milliseconds, within what one run's noise moves).
 """
 
 from __future__ import annotations
@@ -263,7 +265,7 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     R = view_rotation(*view)
     row: dict = {"frames": F, "markers": len(names), "rss_start_mb": _rss_mb(), "stages": {}}
     rep = 3 if F <= 200 and baseline_frames >= 200 else 1  # a quick run (fewer baseline frames) times once
-    rep_levels = max(rep, 2)  # levels 1-3: at least the better of two runs (a shared, noisy machine)
+    rep_levels = max(rep, 2)  # levels 1-3 and the DTW: at least the better of two runs (a shared, noisy machine)
     n_base = min(F, baseline_frames)
     scale = F / n_base
     scaled_note = f"measured on {n_base} frames, x{scale:g}" if n_base < F else ""
@@ -278,7 +280,7 @@ def measure(F: int, data_dir: Path, baseline_frames: int = 200) -> dict:
     # --- DTW
     from ..prior.timewarp import PRIOR_OVERSAMPLING, fill_gaps, normalised_pose, resample, time_warp
 
-    t_dtw, warp = best_of(lambda: time_warp(x, FPS, prior @ R[:2].T, prior_clip.motion.fps), rep)
+    t_dtw, warp = best_of(lambda: time_warp(x, FPS, prior @ R[:2].T, prior_clip.motion.fps), rep_levels)
     fd = normalised_pose(fill_gaps(x)).reshape(F, -1)
     p, _ = resample(prior @ R[:2].T, prior_clip.motion.fps, FPS * PRIOR_OVERSAMPLING)
     fp = normalised_pose(p).reshape(len(p), -1)

@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from dtaidistance import dtw, dtw_ndim
+from dtaidistance import dtw
 
 from ..config import WARP_SETTINGS, WarpSettings
 from ..core.sampling import sample_frames
@@ -253,12 +253,13 @@ def time_warp(
     if band is not None:
         # dtaidistance's window is in samples of the longer series, around the stretched diagonal
         kw["window"] = int(max(band, 1) * PRIOR_OVERSAMPLING + abs(fp.shape[0] - F))
-    dist, paths = dtw_ndim.warping_paths_fast(np.ascontiguousarray(fd, dtype=np.double),
-                                              np.ascontiguousarray(fp, dtype=np.double), **kw)
+    # the path traced back in dtaidistance's C (its Python best_path over the (F, S) matrix of warping
+    # paths took a quarter of the warp's time at 20,000 frames; the path and distance are the same)
+    path, dist = dtw.warping_path_fast(np.ascontiguousarray(fd, dtype=np.double),
+                                       np.ascontiguousarray(fp, dtype=np.double), include_distance=True, **kw)
     if not np.isfinite(dist):
         raise EstimationError("time warp: no warping path fits in the band; widen --band")
-    # with a relaxed end, dtaidistance marks the last row past the best end with -1; best_path skips it
-    path = np.array(dtw.best_path(paths), dtype=int)
+    path = np.array(path, dtype=int)
     # one prior time per drawn frame: the mean of the samples it is matched with (monotone)
     sums = np.bincount(path[:, 0], weights=src[path[:, 1]], minlength=F)
     counts = np.bincount(path[:, 0], minlength=F)
