@@ -525,7 +525,8 @@ def _speed_section(S: Settings, speed: list[dict], figs: dict, summary: dict) ->
          "process. *ratio* = baseline time / our time (for the export the baseline is the floor, raw `numpy.savez`, "
          "so there the ratio is a fraction, 1/N: the formats take N times as long as writing the bare numbers). *Peak RSS* is the "
          "process's resident-memory high-water mark after the stage (it includes the interpreter and the data). "
-         "Times are single runs (best of a few at 200 frames) on a shared 2-core machine.", ""]
+         "Times are single runs (best of a few at 200 frames; levels 1–3 and the DTW the better of two at every "
+         "size) on a shared 2-core machine.", ""]
     rows = []
     for r in speed:
         if r.get("error"):
