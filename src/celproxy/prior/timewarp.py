@@ -253,13 +253,16 @@ def time_warp(
     if band is not None:
         # dtaidistance's window is in samples of the longer series, around the stretched diagonal
         kw["window"] = int(max(band, 1) * PRIOR_OVERSAMPLING + abs(fp.shape[0] - F))
-    # the path traced back in dtaidistance's C (its Python best_path over the (F, S) matrix of warping
-    # paths took a quarter of the warp's time at 20,000 frames; the path and distance are the same)
-    path, dist = dtw.warping_path_fast(np.ascontiguousarray(fd, dtype=np.double),
-                                       np.ascontiguousarray(fp, dtype=np.double), include_distance=True, **kw)
-    if not np.isfinite(dist):
+    # the path traced back in dtaidistance's C, in its low-memory (Hirschberg) form: its Python best_path
+    # over the (F, S) matrix of warping paths took a quarter of the warp's time at 20,000 frames, and
+    # that 38 MB matrix made each cell slower than at 2,000 frames (cache); the path is the same
+    # (checked on the speed benchmark's drawing, with and without a band). That form does not return
+    # the distance: it is summed along the path (dtaidistance's: the root of the squared differences).
+    fd, fp = np.ascontiguousarray(fd, dtype=np.double), np.ascontiguousarray(fp, dtype=np.double)
+    path = np.array(dtw.warping_path_fast(fd, fp, use_lowmem=True, **kw), dtype=int).reshape(-1, 2)
+    if len(path) == 0 or path[-1, 0] != F - 1 or path[-1, 1] != len(fp) - 1:
         raise EstimationError("time warp: no warping path fits in the band; widen --band")
-    path = np.array(path, dtype=int)
+    dist = float(np.sqrt(((fd[path[:, 0]] - fp[path[:, 1]]) ** 2).sum()))
     # one prior time per drawn frame: the mean of the samples it is matched with (monotone)
     sums = np.bincount(path[:, 0], weights=src[path[:, 1]], minlength=F)
     counts = np.bincount(path[:, 0], minlength=F)
