@@ -13,11 +13,17 @@ from .errors import InputError
 __all__ = ["REFINE_SPANS", "REFINE_STEPS", "DEGENERATE_WARP", "SEARCH_AZIMUTHS", "SEARCH_ELEVATIONS", "SEARCH_BAND", "SEARCH_MIN_BAND", "SEARCH_SCALES",
            "SEARCH_MAX_RATE", "REFINE_EXTRA", "REFINE_AZIMUTHS", "REFINE_ELEVATIONS",
            "REFINE_MARGIN", "REFINE_SHIFT", "SEGMENT_OVERLAP", "LB_CELLS", "SkeletonWeights", "SKELETON_WEIGHTS", "Tolerances", "TOL", "ScanSettings", "SCAN_SETTINGS", "PointWeights", "POINT_WEIGHTS", "DEFAULT_LIMB_RADII", "CameraWeights", "RegistrationWeights", "CAMERA_WEIGHTS", "REGISTRATION_WEIGHTS",
-           "DEFAULT_FOCAL_FACTOR", "FRAME_BLOCK", "FRAME_THREADS", "OutputRules", "OUTPUT_RULES", "WarpSettings", "WARP_SETTINGS", "PLAUSIBLE_DEPTH_RATIO", "JsonLimits", "JSON_LIMITS", "InputLimits", "INPUT_LIMITS"]
+           "DEFAULT_FOCAL_FACTOR", "FRAME_BLOCK", "FRAME_THREADS", "OutputRules", "OUTPUT_RULES", "WarpSettings", "WARP_SETTINGS", "PLAUSIBLE_DEPTH_RATIO", "POSE_MISMATCH_RATIO", "JsonLimits", "JSON_LIMITS", "InputLimits", "INPUT_LIMITS"]
 
 #: The fitted prior's median depth may differ from the depth the drawing's size implies (focal × 3D
 #: spread / 2D spread) by at most this factor before celproxy warns (a wrong camera or a runaway fit).
 PLAUSIBLE_DEPTH_RATIO: float = 2.0
+
+#: Under a known camera, a registered prior whose reprojection RMS exceeds this fraction of the drawn
+#: figure's size (its bounding-box diagonal, median over the frames) is reported as a pose mismatch: on
+#: the prior × truth matrix fits at or below 0.056 were within 6 cm of depth, those above 0.11 were
+#: 0.3-0.4 m off (ten cells, measured).
+POSE_MISMATCH_RATIO: float = 0.10
 
 #: Default focal length as a multiple of the image width: a 50 mm lens on a 36 mm-wide frame.
 DEFAULT_FOCAL_FACTOR: float = 1.4
@@ -114,6 +120,16 @@ class RegistrationWeights:
     timing_reach_s: float = 1.0
     loss: str = "soft_l1"  # robust loss of the full solve: a few badly matched poses do not drag the rest
     loss_scale: float = 10.0  # pixels: residuals beyond this count less than quadratically
+    #: the floor anchors (celproxy.prior.register.floor_anchors): pixels per metre of camera depth by
+    #: which a drawn foot planted on the floor holds the prior's same foot at its depth; 0 turns them off
+    floor_anchor: float = 600.0
+    #: a drawn foot counts as planted where its ray's point on the floor moves slower than this (m/s,
+    #: over the frames on either side): a foot in the air moves its floor point by metres per second
+    anchor_speed: float = 0.3
+    #: the prior's foot marker height on the floor: this percentile of its heights over the clip; a
+    #: prior's foot within ``anchor_band`` (m) of it counts as down and anchors at its own height
+    anchor_percentile: float = 5.0
+    anchor_band: float = 0.05
 
 
 CAMERA_WEIGHTS = CameraWeights()

@@ -16,6 +16,7 @@ from .config import (
     DEGENERATE_WARP,
     MIN_MARKERS,
     PLAUSIBLE_DEPTH_RATIO,
+    POSE_MISMATCH_RATIO,
     REFINE_SPANS,
     REFINE_STEPS,
     SETTINGS,
@@ -232,6 +233,11 @@ def align_prior(
         if registration_weights.fit_scale and not lo * 1.001 < registration.scale < hi / 1.001:
             notes.append(f"the prior's size reached its bound (x{registration.scale:.2f}): the prior's actor is far "
                          "smaller or larger than the drawn character, or the fit is off")
+        size = figure_size_px(drawn)
+        if size > 0 and fit.rms_px > POSE_MISMATCH_RATIO * size:
+            notes.append(f"the prior's poses differ from the drawing's: registered, it reprojects at {fit.rms_px:.1f} px "
+                         f"RMS, {fit.rms_px / size:.0%} of the drawn figure's size ({size:.0f} px); its depths may be "
+                         "off by tens of centimetres (a prior closer to the drawn motion fits better)")
     err = np.linalg.norm(cam.frames(F).project(points) - drawn, axis=-1)
     err[np.isnan(drawn[..., 0])] = np.nan
     R = view_rotation(*view)
@@ -308,6 +314,19 @@ def view_of_registration(registration: Registration, camera: Camera) -> tuple[fl
     back = back @ rotation_y(np.radians(registration.yaw))  # R_y(ψ)ᵀ applied: camera world → prior world
     n = np.linalg.norm(back)
     return (float(np.degrees(np.arctan2(back[0], back[2]))), float(np.degrees(np.arcsin(back[1] / n))))
+
+
+def figure_size_px(drawn: np.ndarray) -> float:
+    """The drawn figure's size: its bounding box's diagonal over the drawn markers (pixels), the median
+    over the frames with two or more; 0.0 where there is none. drawn (F, M, 2), NaN where not drawn."""
+    vis = np.isfinite(drawn[..., 0])
+    many = vis.sum(1) >= 2
+    if not many.any():
+        return 0.0
+    x = drawn[many]
+    v = vis[many][..., None]
+    hi, lo = np.where(v, x, -np.inf).max(axis=1), np.where(v, x, np.inf).min(axis=1)
+    return float(np.median(np.linalg.norm(hi - lo, axis=-1)))
 
 
 def depth_check(drawn: np.ndarray, points: np.ndarray, camera: Camera) -> list[str]:

@@ -107,7 +107,8 @@ def test_breakdown_rule():
 
 def test_tree_peak_counts_a_child_process_beside_this_one():
     """The speed benchmark's memory of this process and its children together: a child that holds
-    200 MB for a moment raises the sampled peak by about that much (and a fork is not counted twice)."""
+    200 MB for a moment raises the sampled peak by about that much against a child that holds nothing
+    (so neither this process's own size nor a fork's shared pages count twice)."""
     import subprocess
     import sys
 
@@ -115,8 +116,12 @@ def test_tree_peak_counts_a_child_process_beside_this_one():
 
     if not _tree_rss_mb(os.getpid()):
         pytest.skip("needs Linux's /proc")
-    alone = _tree_rss_mb(os.getpid())
-    with TreePeak() as tree:
-        subprocess.run([sys.executable, "-c", "import time; b = bytearray(200 * 2**20); b[::4096] = b'x' * len(b[::4096]); time.sleep(0.5)"],
-                       check=True)
-    assert 200 + 0.5 * alone < tree.peak_mb < alone + 200 + 150
+
+    def peak(mb: int) -> float:
+        code = f"import time; b = bytearray({mb} * 2**20); b[::4096] = b'x' * len(b[::4096]); time.sleep(0.5)"
+        with TreePeak() as tree:
+            subprocess.run([sys.executable, "-c", code], check=True)
+        return tree.peak_mb
+
+    extra = peak(200) - peak(0)
+    assert 150 < extra < 260, extra

@@ -81,8 +81,13 @@ def test_the_registration_jacobian_is_exact(sample_clips):
     F = d.n_frames
     P = sample_prior(prior.markers()[:, [prior.profile.markers.index(m) for m in names]], np.linspace(40, 70, F))
     vis = ~np.isnan(drawn[..., 0])
+    # floor anchors on some frames, two on frame 3 (their rows are each frame's mean)
+    feet = [names.index(m) for m in ("l_ankle", "r_ankle")]
+    anchors = reg_mod.FloorAnchors(np.array([1, 3, 3, 6]), np.array([feet[0], feet[0], feet[1], feet[1]]),
+                                   np.array([4.0, 4.2, 4.1, 3.9]))
     model = reg_mod._Model(vis, np.where(vis[..., None], drawn, 0.0), scene.camera.frames(F), P,
-                           P.reshape(-1, 3).mean(0) * [1, 0, 1], REGISTRATION_WEIGHTS, True)
+                           P.reshape(-1, 3).mean(0) * [1, 0, 1], REGISTRATION_WEIGHTS, True, anchors)
+    assert np.count_nonzero(model._floor(model._terms(np.zeros(4 + 2 * F), False), False)[0]) == 3
     x = np.concatenate([[0.3, 0.2, -0.1, 0.1], np.linspace(-0.1, 0.1, 2 * F)])
     numeric = approx_derivative(model.residuals, x, method="3-point")
     J = model.jacobian(x)  # dense for short sequences, sparse for long ones: both checked
@@ -103,6 +108,7 @@ def test_the_truth_as_prior_registers_exactly(sample_clips):
     al = align_prior(d, P, names, truth.motion.fps, camera=scene.camera)
     depth_err = np.abs(scene.camera.frames(d.n_frames).depth(al.prior_points) - scene.depth).mean()
     assert depth_err < 0.01 and not al.mirrored, (depth_err, al.notes)
+    assert not any("poses differ" in n for n in al.notes), al.notes
 
 
 def test_the_size_stays_within_its_bounds_and_the_fit_in_front(sample_clips):
@@ -117,6 +123,57 @@ def test_the_size_stays_within_its_bounds_and_the_fit_in_front(sample_clips):
     assert lo - 1e-9 <= al.registration.scale <= hi + 1e-9
     assert (scene.camera.frames(d.n_frames).depth(al.prior_points) > 0).all()
     assert any("size reached its bound" in n for n in al.notes), al.notes  # and it says so
+
+
+def test_floor_anchors_are_the_planted_feet_at_their_depth(sample_clips):
+    """The drawn feet of a walk under its known camera: anchors only where a foot stands (its truth
+    barely moves), each at that foot's true camera depth within a few centimetres; a foot lifted 30 cm
+    in every other frame (in the air) gives none."""
+    truth, _ = sample_clips
+    scene = _scene(truth, view=60.0)
+    d = scene.drawing
+    F = d.n_frames
+    cam = scene.camera.frames(F)
+    feet = np.array([d.markers.index(m) for m in ("l_ankle", "r_ankle", "l_toe", "r_toe")])
+    X = scene.points3d
+    heights = np.zeros(len(d.markers))
+    heights[feet] = np.percentile(X[:, feet, 1], 5, axis=0)
+    a = reg_mod.floor_anchors(d.points, scene.camera, feet, heights, d.fps, REGISTRATION_WEIGHTS.anchor_speed)
+    assert len(a.frames) >= F // 2  # a walk always has a foot down
+    true_depth = cam.depth(X)[a.frames, a.markers]
+    assert np.median(np.abs(a.depths - true_depth)) < 0.05, np.abs(a.depths - true_depth)
+    speed = np.linalg.norm(np.gradient(X[:, feet], axis=0), axis=-1) * d.fps  # (F, 4) the truth's
+    assert np.median(speed[a.frames, np.searchsorted(feet, a.markers)]) < 0.3
+    # a foot in the air: lifted 30 cm on every other frame, it has no anchor on any frame
+    Y = X.copy()
+    Y[::2, feet[0], 1] += 0.3
+    b = reg_mod.floor_anchors(cam.project(Y), scene.camera, feet[:1], heights, d.fps, REGISTRATION_WEIGHTS.anchor_speed)
+    assert len(b.frames) == 0
+
+
+@pytest.mark.skipif(not MOCAP.exists(), reason="shared motion capture not found")
+def test_a_dance_prior_on_a_drawn_walk_is_held_on_the_floor():
+    """A dance whose feet are in the air half the time, fitted to a drawn walk under the known camera:
+    its raised feet pulled down onto the drawn ones brought it 0.87 m too near; the drawn feet planted
+    on the floor hold it (floor anchors off: the same fit, for the comparison)."""
+    import dataclasses
+
+    from celproxy.config import SETTINGS
+
+    truth = read_clip(MOCAP / "cmu-cc/cmu_07_03_walk.bvh")
+    prior = read_clip(MOCAP / "animated-drawings/rokoko/jesse_dance.bvh")
+    scene = _scene(truth, view=45.0)
+    d = scene.drawing
+    errs = {}
+    for w in (REGISTRATION_WEIGHTS.floor_anchor, 0.0):
+        settings = dataclasses.replace(SETTINGS, registration=dataclasses.replace(REGISTRATION_WEIGHTS, floor_anchor=w))
+        al = align_prior(d, prior.markers(), prior.profile.markers, prior.motion.fps, camera=scene.camera,
+                         settings=settings)
+        cols = [d.markers.index(m) for m in al.markers]
+        errs[w] = np.abs(scene.camera.frames(d.n_frames).depth(al.prior_points) - scene.depth[:, cols]).mean()
+        assert any("poses differ from the drawing's" in n for n in al.notes), al.notes  # and it says so
+    anchored, free = errs[REGISTRATION_WEIGHTS.floor_anchor], errs[0.0]
+    assert anchored < 0.45 and anchored < 0.6 * free, errs
 
 
 def test_floor_shift_brings_feet_to_the_floor():

@@ -31,6 +31,7 @@ __all__ = [
     "LOWER_BODY_CHAINS",
     "UPPER_BODY",
     "LOWER_BODY",
+    "FOOT_MARKERS",
     "Limb",
     "MarkerProfile",
     "PROFILES",
@@ -110,6 +111,8 @@ UPPER_BODY: frozenset[str] = frozenset(
 LOWER_BODY: frozenset[str] = frozenset(
     m for c in LOWER_BODY_CHAINS for m in CHAINS[c][1:]
 )
+#: the foot markers: what stands on the floor (planted feet, floor anchors, the floor shift)
+FOOT_MARKERS: tuple[str, ...] = ("l_ankle", "r_ankle", "l_toe", "r_toe")
 
 
 def marker_index(names: Sequence[str]) -> dict[str, int]:

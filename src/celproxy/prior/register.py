@@ -10,6 +10,9 @@ depth). All are found by minimising the reprojection error (pixels, a robust los
 that keep the fit from running away where the floor no longer pins it (feet off the ground, a prior
 that hardly travels): a weak pull of log s towards 0 within hard bounds, and the projected size of the
 pose per frame held to the drawing's (a badly matching pose would otherwise shrink into the distance).
+Where the *drawing* shows a foot planted on the floor (:func:`floor_anchors`), the prior's same foot is
+held at that foot's depth: the floor pins the depth even when the prior's own feet are in the air (a
+dance fitted to a walk came 0.9 m too near, its raised feet pulled down onto the drawn ones).
 
 :func:`fit_under_camera` alternates timing and registration and chooses between the prior as captured
 and mirrored geometrically by the fit.
@@ -24,12 +27,14 @@ from scipy.optimize import least_squares
 
 from ..config import MIN_MARKERS, REGISTRATION_WEIGHTS, WARP_SETTINGS, RegistrationWeights, WarpSettings
 from ..core.camera import Camera
+from ..core.markers import FOOT_MARKERS
 from ..core.rotations import rotation_y
 from ..errors import EstimationError
 from .timewarp import PRIOR_OVERSAMPLING, sample_prior, smooth_times, steps_for, warp_path
 from .view import reflect_prior
 
-__all__ = ["Registration", "register_prior", "retime", "CameraFit", "fit_under_camera", "floor_shift"]
+__all__ = ["Registration", "register_prior", "retime", "CameraFit", "fit_under_camera", "floor_shift", "FloorAnchors",
+           "floor_anchors"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,11 +96,67 @@ def floor_shift(prior: np.ndarray, names: tuple[str, ...], band: float) -> float
 
     prior : (N, M, 3) metres; names : (M,). Returns a shift ≤ 0 (0 without foot markers).
     """
-    feet = [names.index(m) for m in ("l_toe", "r_toe", "l_ankle", "r_ankle") if m in names]
+    feet = [names.index(m) for m in FOOT_MARKERS if m in names]
     if not feet:
         return 0.0
     low = float(np.percentile(prior[:, feet, 1].min(axis=1), 2))
     return -(low - band) if low > band else 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class FloorAnchors:
+    """Drawn feet planted on the floor, one entry per (frame, foot marker): ``frames`` (A,) int,
+    ``markers`` (A,) int columns, ``depths`` (A,) metres, the camera depth of the drawn foot's ray where
+    it meets the floor (at the prior's height of that marker on the floor)."""
+
+    frames: np.ndarray
+    markers: np.ndarray
+    depths: np.ndarray
+
+    @classmethod
+    def none(cls) -> FloorAnchors:
+        return cls(np.zeros(0, int), np.zeros(0, int), np.zeros(0))
+
+
+def floor_anchors(drawn: np.ndarray, camera: Camera, feet: np.ndarray, heights: np.ndarray, fps: float,
+                  max_speed: float) -> FloorAnchors:
+    """Where the drawing shows a foot on the floor under a known camera.
+
+    Each drawn foot marker's ray meets the horizontal plane at the marker's height in that frame
+    (``heights``, metres: the prior's, so that a rig's ankle 10 cm up stays 10 cm up). A foot planted
+    on the floor keeps that point still; a foot in the air moves it by metres per second (at a low
+    camera, 1 cm of height is about 3.5 cm of depth). So a (frame, foot) is an anchor where the point
+    moves slower than ``max_speed`` (m/s) from the frame before and to the frame after. Found from the drawing and
+    the camera alone: a jump drawn in the air gives no anchor in its flight.
+
+    drawn (F, M, 2) pixels, NaN where not drawn; camera F frames (or one); feet (K,) columns;
+    heights (F, M) or (M,) metres; fps the drawing's.
+    """
+    F = drawn.shape[0]
+    heights = np.broadcast_to(np.asarray(heights, float), (F, drawn.shape[1]))
+    cam = camera.frames(F)
+    centres = cam.centers()
+    Kinv = np.linalg.inv(cam.K)
+    frames, markers, depths = [], [], []
+    for k in np.asarray(feet, int):
+        uv1 = np.concatenate([drawn[:, k], np.ones((F, 1))], axis=1)
+        ray = np.einsum("fij,fj->fi", Kinv, uv1)  # camera coordinates, z = 1: its scale is the depth
+        d = np.einsum("fji,fj->fi", cam.R, ray)  # world direction
+        down = np.isfinite(d[:, 1]) & (d[:, 1] < -1e-9)  # rays above the horizon never meet the floor
+        z = np.where(down, (heights[:, k] - centres[:, 1]) / np.where(down, d[:, 1], -1.0), np.nan)
+        ok = down & (z > 0)
+        P = centres + z[:, None] * d
+        step = np.where(ok[1:] & ok[:-1], np.linalg.norm(np.diff(P, axis=0), axis=1) * fps, np.inf)  # (F-1,)
+        speed = np.full(F, np.inf)
+        speed[1:-1] = np.maximum(step[1:], step[:-1])  # to and from the frames on either side
+        on = np.flatnonzero(ok & (speed < max_speed))
+        frames.append(on)
+        markers.append(np.full(len(on), k))
+        depths.append(z[on])
+    if not frames:
+        return FloorAnchors.none()
+    return FloorAnchors(np.concatenate(frames).astype(int), np.concatenate(markers).astype(int),
+                        np.concatenate(depths).astype(float))
 
 
 def register_prior(
@@ -107,6 +168,7 @@ def register_prior(
     slide: bool = True,
     start: Registration | None = None,
     floor: float = 0.0,
+    anchors: FloorAnchors | None = None,
 ) -> Registration:
     """Place the time-aligned prior in the camera's world.
 
@@ -119,6 +181,8 @@ def register_prior(
     start : an earlier registration of the same prior (another timing): its transform is the start and
         the yaw starts are skipped
     floor : metres added to the prior's heights first (:func:`floor_shift`)
+    anchors : the drawn feet planted on the floor (:func:`floor_anchors`), held at their depths with
+        ``weights.floor_anchor``
 
     With ``weights.fit_scale`` the prior may also change size about its centre on the floor (its feet
     stay on the ground, which is what makes size and distance tell apart under a known camera): a
@@ -132,7 +196,7 @@ def register_prior(
     target = np.where(vis[..., None], drawn, 0.0)
     prior = np.asarray(prior, float) + np.array([0.0, floor, 0.0])
     centre = prior.reshape(-1, 3).mean(axis=0) * np.array([1.0, 0.0, 1.0])  # on the floor: y = 0
-    model = _Model(vis, target, cam, prior, centre, weights, slide)
+    model = _Model(vis, target, cam, prior, centre, weights, slide, anchors)
     lo_s, hi_s = model.log_scale_bounds
     big = np.inf
     lb = np.array([-big, -big, -big, lo_s])
@@ -194,7 +258,8 @@ _Z_MIN = 0.05
 
 class _Model:
     """The registration's residuals and their exact Jacobian (rows: reprojection (F·M·2, zero where not
-    drawn), the scale prior, the image size per frame (F), then with the offsets their size (2F) and
+    drawn), the scale prior, the image size per frame (F), the floor anchors per frame (F: the mean of
+    the frame's anchors' depth errors, zero without one), then with the offsets their size (2F) and
     smoothness (2(F−2)); columns: ψ, tx, tz, log s, then (o_x, o_z) per frame).
 
     Written out rather than left to finite differences: the Jacobian is one batched evaluation, where
@@ -202,10 +267,15 @@ class _Model:
     labelling and timing round.
     """
 
-    def __init__(self, vis, target, cam, prior, centre, weights, slide):
+    def __init__(self, vis, target, cam, prior, centre, weights, slide, anchors=None):
         self.vis, self.target, self.cam, self.prior = vis, target, cam, prior
         self.centre, self.w, self.slide = centre, weights, slide
         self.F, self.M = vis.shape
+        self.anchors = FloorAnchors.none() if anchors is None or weights.floor_anchor <= 0 else anchors
+        n = np.bincount(self.anchors.frames, minlength=self.F).astype(float)
+        # each frame's row is the mean of its anchors' depth errors, times the weight
+        self.anchor_w = np.where(n > 0, weights.floor_anchor / np.maximum(n, 1.0), 0.0)
+        self.anchor_n = n
         self.scale_weight = weights.scale_prior if weights.fit_scale else 1e6  # fixed at 1 unless fitted
         self.log_scale_bounds = ((np.log(weights.scale_bounds[0]), np.log(weights.scale_bounds[1]))
                                  if weights.fit_scale else (-1e-9, 1e-9))
@@ -229,7 +299,7 @@ class _Model:
         q = Xc[..., :2] / z[..., None]
         K2 = self.cam.K[:, :2, :2]
         u = np.einsum("fij,fmj->fmi", K2, q) + self.cam.K[:, None, :2, 2]
-        out = {"u": u}
+        out = {"u": u, "Xc": Xc}
         if not with_jac:
             return out
         # du/dXw = K2 · dq/dXc · Rc  (F, M, 2, 3)
@@ -245,6 +315,7 @@ class _Model:
         dX[..., 2, 2] = 1.0
         dX[..., :, 3] = sc * B @ R.T
         out["du_global"] = np.einsum("fmad,fmdk->fmak", du_dX, dX)  # (F, M, 2, 4)
+        out["dX_global"] = dX
         out["du_offset"] = du_dX[..., [0, 2]]  # (F, M, 2, 2): the frame's own o_x, o_z
         return out
 
@@ -259,6 +330,20 @@ class _Model:
             return r, None
         dr = np.einsum("fma,fmak->fk", d, du) / (n * var)[:, None]
         return r, np.where(self.sized[:, None], dr, 0.0)
+
+    def _floor(self, t, with_jac):
+        """The floor anchors' rows (F,) pixels, and with ``with_jac`` their derivatives by the global
+        parameters (F, 4) and by each frame's own offset (F, 2)."""
+        a, F = self.anchors, self.F
+        z = t["Xc"][a.frames, a.markers, 2]
+        r = np.bincount(a.frames, weights=z - a.depths, minlength=F) * self.anchor_w
+        if not with_jac:
+            return r, None, None
+        Rz = self.cam.R[:, 2, :]  # (F, 3): camera depth per world metre
+        dg = np.zeros((F, N_GLOBAL))
+        np.add.at(dg, a.frames, np.einsum("ad,adk->ak", Rz[a.frames], t["dX_global"][a.frames, a.markers]))
+        do = Rz[:, [0, 2]] * (self.anchor_w * self.anchor_n)[:, None]
+        return r, dg * self.anchor_w[:, None], do
 
     def rigid_residuals(self, g):
         return self._residuals(g, rigid=True)
@@ -276,7 +361,7 @@ class _Model:
         t = self._terms(p if not rigid else p[:N_GLOBAL], False)
         rep = np.where(self.vis[..., None], t["u"] - self.target, 0.0).ravel()
         size, _ = self._size(t["u"])
-        parts = [rep, [self.scale_weight * p[3]], self.w.size_weight * size]
+        parts = [rep, [self.scale_weight * p[3]], self.w.size_weight * size, self._floor(t, False)[0]]
         if not rigid:
             o = p[N_GLOBAL:].reshape(self.F, 2)
             parts.append(self.w.slide_size * o.ravel())
@@ -294,7 +379,8 @@ class _Model:
         v = self.vis[..., None, None]
         Jg = (t["du_global"] * v).reshape(F * M * 2, N_GLOBAL)
         _, dsize_g = self._size(t["u"], t["du_global"])
-        rows_g = np.vstack([Jg, [[0.0, 0.0, 0.0, self.scale_weight]], self.w.size_weight * dsize_g])
+        _, floor_g, floor_o = self._floor(t, True)
+        rows_g = np.vstack([Jg, [[0.0, 0.0, 0.0, self.scale_weight]], self.w.size_weight * dsize_g, floor_g])
         if rigid:
             return rows_g
         do = t["du_offset"] * v  # (F, M, 2, 2)
@@ -305,7 +391,8 @@ class _Model:
         _, ds = self._size(t["u"], t["du_offset"])
         J_size_o = coo_matrix((self.w.size_weight * ds.ravel(), (np.repeat(np.arange(F), 2), np.arange(2 * F))),
                               shape=(F, 2 * F))
-        top = hstack([csr_matrix(rows_g), vstack([J_rep_o, csr_matrix((1, 2 * F)), J_size_o])])
+        J_floor_o = coo_matrix((floor_o.ravel(), (np.repeat(np.arange(F), 2), np.arange(2 * F))), shape=(F, 2 * F))
+        top = hstack([csr_matrix(rows_g), vstack([J_rep_o, csr_matrix((1, 2 * F)), J_size_o, J_floor_o])])
         reg = [diags(np.full(2 * F, self.w.slide_size))]
         n_reg = 2 * F
         if F >= 3:
@@ -321,7 +408,7 @@ class _Model:
         t = self._terms(p, True)
         v = self.vis[..., None, None]
         n_rep = F * M * 2
-        n_rows = n_rep + 1 + F + 2 * F + (2 * (F - 2) if F >= 3 else 0)
+        n_rows = n_rep + 1 + 2 * F + 2 * F + (2 * (F - 2) if F >= 3 else 0)
         J = np.zeros((n_rows, N_GLOBAL + 2 * F))
         J[:n_rep, :N_GLOBAL] = (t["du_global"] * v).reshape(n_rep, N_GLOBAL)
         J[n_rep, 3] = self.scale_weight
@@ -333,7 +420,11 @@ class _Model:
             J[np.arange(n_rep).reshape(F, M * 2), N_GLOBAL + 2 * np.arange(F)[:, None] + c] = do[..., c]
         _, ds = self._size(t["u"], t["du_offset"])
         J[r0 + np.repeat(np.arange(F), 2), N_GLOBAL + np.arange(2 * F)] = self.w.size_weight * ds.ravel()
-        r1 = r0 + F
+        _, floor_g, floor_o = self._floor(t, True)
+        rf = r0 + F
+        J[rf:rf + F, :N_GLOBAL] = floor_g
+        J[rf + np.repeat(np.arange(F), 2), N_GLOBAL + np.arange(2 * F)] = floor_o.ravel()
+        r1 = rf + F
         J[r1 + np.arange(2 * F), N_GLOBAL + np.arange(2 * F)] = self.w.slide_size
         if F >= 3:
             r2 = r1 + 2 * F
@@ -464,18 +555,29 @@ def fit_under_camera(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
 
     drawn (F, M, 2) px; prior (N, M, 3) m, the clip in ``names`` columns (as captured); times (F,) clip
     frames, a first timing (the view search's warp). The prior's feet are first brought to the floor
-    (:func:`floor_shift`).
+    (:func:`floor_shift`); the drawn feet planted on the floor anchor the depth (:func:`floor_anchors`).
     """
     results = []
     floor = floor_shift(prior, names, weights.floor_band)
+    feet = np.array([names.index(m) for m in FOOT_MARKERS if m in names], int)
     for mirrored in labellings:
         P = reflect_prior(prior, names) if mirrored else prior
+        low = np.percentile(P[:, :, 1], weights.anchor_percentile, axis=0)  # (M,) each marker on the floor
+
+        def anchored(t):
+            # where the prior's foot is down too, it stands at its own height then; where it is in the
+            # air while the drawn one stands, at its height on the floor
+            h = sample_prior(P, t)[:, :, 1]
+            h = np.where(h <= low + weights.anchor_band, h, low) + floor
+            return floor_anchors(drawn, camera, feet, h, drawn_fps, weights.anchor_speed)
+
         t = np.asarray(times, float)
-        reg = register_prior(drawn, camera, sample_prior(P, t), weights=weights, floor=floor)
+        reg = register_prior(drawn, camera, sample_prior(P, t), weights=weights, floor=floor, anchors=anchored(t))
         for _ in range(weights.timing_rounds):
             t = retime(drawn, camera, P, reg, t, prior_fps, drawn_fps, reach_s=weights.timing_reach_s,
                        settings=warp_settings)
-            reg = register_prior(drawn, camera, sample_prior(P, t), weights=weights, start=reg, floor=floor)
+            reg = register_prior(drawn, camera, sample_prior(P, t), weights=weights, start=reg, floor=floor,
+                                 anchors=anchored(t))
         results.append((mirrored, reg, t))
     rms = [r[1].rms_px for r in results]
     # the prior as captured unless the mirrored one fits clearly better: a walk mirrored is the walk half a

@@ -40,14 +40,11 @@ import numpy as np
 from ..config import SKELETON_WEIGHTS, SkeletonWeights
 from ..core.blocks import frame_blocks, map_blocks
 from ..core.camera import Camera
-from ..core.markers import mirror_name
+from ..core.markers import FOOT_MARKERS, mirror_name
 from ..core.rotations import inv3
 
 __all__ = ["DrawnLengths", "drawing_bone_lengths", "foot_contacts", "confirm_contacts", "solve_markers_on_rays", "FOOT_MARKERS",
            "foot_slide"]
-
-#: the markers planted during contacts (the ones a rig has)
-FOOT_MARKERS: tuple[str, ...] = ("l_ankle", "r_ankle", "l_toe", "r_toe")
 
 
 @dataclass(frozen=True)
