@@ -106,8 +106,8 @@ def floor_shift(prior: np.ndarray, names: tuple[str, ...], band: float) -> float
 @dataclass(frozen=True, eq=False)
 class FloorAnchors:
     """Drawn feet planted on the floor, one entry per (frame, foot marker): ``frames`` (A,) int,
-    ``markers`` (A,) int columns, ``depths`` (A,) metres, the camera depth of the drawn foot's ray where
-    it meets the floor (at the prior's height of that marker on the floor)."""
+    ``markers`` (A,) int columns, ``depths`` (A,) metres, the camera depth where the drawn foot's ray
+    is at that foot marker's height then (see :func:`floor_anchors`)."""
 
     frames: np.ndarray
     markers: np.ndarray
@@ -126,8 +126,8 @@ def floor_anchors(drawn: np.ndarray, camera: Camera, feet: np.ndarray, heights: 
     (``heights``, metres: the prior's, so that a rig's ankle 10 cm up stays 10 cm up). A foot planted
     on the floor keeps that point still; a foot in the air moves it by metres per second (at a low
     camera, 1 cm of height is about 3.5 cm of depth). So a (frame, foot) is an anchor where the point
-    moves slower than ``max_speed`` (m/s) from the frame before and to the frame after. Found from the drawing and
-    the camera alone: a jump drawn in the air gives no anchor in its flight.
+    moves slower than ``max_speed`` (m/s) from the frame before and to the frame after. Found from the
+    drawing and the camera alone: a jump drawn in the air gives no anchor in its flight.
 
     drawn (F, M, 2) pixels, NaN where not drawn; camera F frames (or one); feet (K,) columns;
     heights (F, M) or (M,) metres; fps the drawing's.
