@@ -316,17 +316,20 @@ def view_of_registration(registration: Registration, camera: Camera) -> tuple[fl
     return (float(np.degrees(np.arctan2(back[0], back[2]))), float(np.degrees(np.arcsin(back[1] / n))))
 
 
+def _spread(X: np.ndarray, vis: np.ndarray) -> np.ndarray:
+    """(F,) the diagonal of each frame's bounding box over the ``vis`` (F, M) markers of X (F, M, D);
+    NaN where fewer than two are visible."""
+    hi = np.where(vis[..., None], X, -np.inf).max(axis=1)
+    lo = np.where(vis[..., None], X, np.inf).min(axis=1)
+    many = vis.sum(1) >= 2
+    return np.where(many, np.linalg.norm(np.where(many[:, None], hi - lo, 0.0), axis=-1), np.nan)
+
+
 def figure_size_px(drawn: np.ndarray) -> float:
     """The drawn figure's size: its bounding box's diagonal over the drawn markers (pixels), the median
     over the frames with two or more; 0.0 where there is none. drawn (F, M, 2), NaN where not drawn."""
-    vis = np.isfinite(drawn[..., 0])
-    many = vis.sum(1) >= 2
-    if not many.any():
-        return 0.0
-    x = drawn[many]
-    v = vis[many][..., None]
-    hi, lo = np.where(v, x, -np.inf).max(axis=1), np.where(v, x, np.inf).min(axis=1)
-    return float(np.median(np.linalg.norm(hi - lo, axis=-1)))
+    spread = _spread(drawn, np.isfinite(drawn[..., 0]))
+    return float(np.nanmedian(spread)) if np.isfinite(spread).any() else 0.0
 
 
 def depth_check(drawn: np.ndarray, points: np.ndarray, camera: Camera) -> list[str]:
@@ -345,16 +348,9 @@ def depth_check(drawn: np.ndarray, points: np.ndarray, camera: Camera) -> list[s
                    f"{np.nanmin(z):.2f} m): the camera or the registration is wrong")
         return out
     vis = np.isfinite(drawn[..., 0])
-
-    def spread(X):  # (F,) the diagonal of each frame's bounding box over the drawn markers
-        hi = np.where(vis[..., None], X, -np.inf).max(axis=1)
-        lo = np.where(vis[..., None], X, np.inf).min(axis=1)
-        many = vis.sum(1) >= 2
-        return np.where(many, np.linalg.norm(np.where(many[:, None], hi - lo, 0.0), axis=-1), np.nan)
-
     if not (vis.sum(1) >= 2).any():
         return out
-    spread2d, spread3d = spread(drawn), spread(points)
+    spread2d, spread3d = _spread(drawn, vis), _spread(points, vis)
     f = camera.K[:, 0, 0]
     ok = np.isfinite(spread2d) & (spread2d > 1.0)
     if not ok.any():

@@ -564,20 +564,20 @@ def fit_under_camera(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
         P = reflect_prior(prior, names) if mirrored else prior
         low = np.percentile(P[:, :, 1], weights.anchor_percentile, axis=0)  # (M,) each marker on the floor
 
-        def anchored(t):
-            # where the prior's foot is down too, it stands at its own height then; where it is in the
-            # air while the drawn one stands, at its height on the floor
-            h = sample_prior(P, t)[:, :, 1]
-            h = np.where(h <= low + weights.anchor_band, h, low) + floor
-            return floor_anchors(drawn, camera, feet, h, drawn_fps, weights.anchor_speed)
+        def register_at(t, start=None):
+            Pt = sample_prior(P, t)
+            # the drawn feet planted on the floor: where the prior's foot is down too, it stands at its own
+            # height then; where it is in the air while the drawn one stands, at its height on the floor
+            h = np.where(Pt[:, :, 1] <= low + weights.anchor_band, Pt[:, :, 1], low) + floor
+            anchors = floor_anchors(drawn, camera, feet, h, drawn_fps, weights.anchor_speed)
+            return register_prior(drawn, camera, Pt, weights=weights, start=start, floor=floor, anchors=anchors)
 
         t = np.asarray(times, float)
-        reg = register_prior(drawn, camera, sample_prior(P, t), weights=weights, floor=floor, anchors=anchored(t))
+        reg = register_at(t)
         for _ in range(weights.timing_rounds):
             t = retime(drawn, camera, P, reg, t, prior_fps, drawn_fps, reach_s=weights.timing_reach_s,
                        settings=warp_settings)
-            reg = register_prior(drawn, camera, sample_prior(P, t), weights=weights, start=reg, floor=floor,
-                                 anchors=anchored(t))
+            reg = register_at(t, reg)
         results.append((mirrored, reg, t))
     rms = [r[1].rms_px for r in results]
     # the prior as captured unless the mirrored one fits clearly better: a walk mirrored is the walk half a
