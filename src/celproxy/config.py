@@ -200,6 +200,16 @@ class ScanSettings:
     #: 1.12x the hand's, 15/34 within 15 %; at 0.35 1.01x, 25/34, alike on either half of the frames;
     #: 0.5 gave 0.96x)
     paint_edge_fraction: float = 0.35
+    #: Line art: an edge lies in the middle of the outline stroke (the limb's contour; the paper's "first
+    #: black pixel" is its inner side, the same for a thin pen line, 7 px short on a 15 px marker stroke)
+    #: when the stroke ends within max(stroke_min_cap, stroke_of_inner × its inner distance) pixels; a
+    #: longer dark run is a dark region beside the limb, not its outline, and the inner side is kept.
+    stroke_of_inner: float = 1.0
+    stroke_min_cap: float = 6.0
+    #: Line art: a station whose axis point lies on a stroke (the marker put on one of a thin limb's two
+    #: outlines) measures from that stroke to the nearest next one on either side, when the two are at
+    #: most this fraction of the limb's length apart (a limb's full width is 0.1-0.35 of its length).
+    contour_pair_of_length: float = 0.5
     #: The background colour is the median of a border strip this fraction of the image's smaller side
     #: wide (at least one pixel).
     border_of_image: float = 0.02

@@ -312,6 +312,6 @@ def render_line_art(points: np.ndarray, depth: np.ndarray, names: tuple[str, ...
         r1, r2 = LIMB_RADII[limb.name]
         pa, pb = points[ia] * s, points[ib] * s
         ra, rb = focal * r1 / depth[ia] * s, focal * r2 / depth[ib] * s
-        _capsule(draw, pa, pb, ra + lw, rb + lw, 0)
-        _capsule(draw, pa, pb, ra, rb, 255)
+        _capsule(draw, pa, pb, ra + 0.5 * lw, rb + 0.5 * lw, 0)  # the outline centred on the limb's contour
+        _capsule(draw, pa, pb, ra - 0.5 * lw, rb - 0.5 * lw, 255)
     return img.resize((w, h), Image.LANCZOS)

@@ -61,9 +61,11 @@ POINTS = {"l_elbow": A, "l_wrist": B}
 
 
 def line_art(left, right, outline=2.0):
-    """Dark outline whose *inner* edge lies at the half-widths (the scan's "first dark pixel")."""
-    outer = _limb_outline(A, B, lambda t: left(t) + outline, lambda t: right(t) + outline)
-    inner = _limb_outline(A, B, left, right)
+    """Dark outline centred on the half-widths (the limb's contour: the scan puts each edge in the
+    stroke's middle)."""
+    h = 0.5 * outline
+    outer = _limb_outline(A, B, lambda t: left(t) + h, lambda t: right(t) + h)
+    inner = _limb_outline(A, B, lambda t: left(t) - h, lambda t: right(t) - h)
     return _render([(outer, (20, 20, 20)), (inner, (250, 250, 250))])
 
 
@@ -236,11 +238,13 @@ WATERCOLOR_HAND = {
     ("0001.jpg", "l_shin"): (19.0, 5.3),  # trouser hem near the knee, then the thin red sock
     ("0020.jpg", "l_upper_arm"): (6.5, 7.8),  # the forward arm, clear of the torso
 }
+#: to the middle of the outline (a marker stroke about 15 px wide), read on strips across the limb at the
+#: stations' mean positions (benchmarks/bench_radii.py, HAND_CHARACTERS)
 CHAR1_HAND = {
-    "l_upper_arm": (33.5, 35.3),
-    "r_upper_arm": (28.0, 28.0),
-    "l_thigh": (43.5, 47.0),
-    "r_thigh": (34.3, 45.0),
+    "l_upper_arm": (38.2, 42.5),
+    "r_upper_arm": (36.8, 37.8),
+    "l_thigh": (48.8, 51.8),
+    "r_thigh": (42.0, 52.5),
 }
 
 
@@ -295,14 +299,22 @@ def test_char1_outline_drawing_matches_hand_measurements(use_mask):
         s = scans[limb]
         assert s.warning is None, s.warning
         assert s.half_widths == pytest.approx(hand, rel=0.25), limb
-    # the quad's corners sit just inside the outline: the pixel 3 px further out is ink
+    # the quad's corners lie on the outline, paper 12 px inside; nearly all in the stroke's middle (ink
+    # 3 px either side across it; a stroke that runs on along the limb keeps its inner side)
     lum = img[..., :3].astype(float) @ np.array([0.299, 0.587, 0.114])
+
+    def ink(p):
+        return lum[int(round(p[1])), int(round(p[0]))] < 110
+
+    middle = 0
     for limb in CHAR1_HAND:
         q = scans[limb].quad
         centre_a, centre_b = (q[0] + q[3]) / 2, (q[1] + q[2]) / 2
         for corner, centre in ((q[0], centre_a), (q[3], centre_a), (q[1], centre_b), (q[2], centre_b)):
-            out = corner + 3 * (corner - centre) / np.linalg.norm(corner - centre)
-            assert lum[int(round(out[1])), int(round(out[0]))] < 110, (limb, corner)
+            out = (corner - centre) / np.linalg.norm(corner - centre)
+            assert (ink(corner) or ink(corner + 3 * out)) and not ink(corner - 12 * out), (limb, corner)
+            middle += ink(corner - 3 * out) and ink(corner) and ink(corner + 3 * out)
+    assert middle >= 14
 
 
 @needs_drawn

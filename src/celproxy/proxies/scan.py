@@ -3,8 +3,11 @@
 For a limb between markers A and B, the quadrilateral p1 p2 p3 p4 that level 2 back-projects is found
 by walking outward from the 2D segment A→B, perpendicular to it, until the edge of the drawn limb:
 
-- line art (dark outlines on a light background, the interior light): the edge is the first *dark*
-  pixel (the paper's "first black pixel"), i.e. the inner side of the outline;
+- line art (dark outlines on a light background, the interior light): the edge is the middle of the
+  outline stroke, found from its first *dark* pixel (the paper's "first black pixel", the stroke's inner
+  side: the same for a thin pen line, half a stroke short on a thick marker line) to where the stroke
+  ends; a station whose axis point lies on a stroke (the marker put on one of a thin limb's two
+  outlines) measures from that stroke to the next one;
 - filled, painted figures (the interior coloured): the edge is where the paint ends, a little inside
   the first *background* pixel (a pixel close to the background colour, estimated from the image
   border): where the paint's contrast with the paper falls to ``paint_edge_fraction`` of its largest
@@ -31,7 +34,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.ndimage import distance_transform_edt, map_coordinates
@@ -72,6 +75,12 @@ class LimbScan:
     warning: str | None
     stations: tuple[float, float] | None = None
     one_sided: bool = False
+    #: (2 sides: left, right; 2 ends: near A, near B) pixels, each side's edge distance from the axis where
+    #: it was measured (NaN where not), also when the scan as a whole failed; None when not scanned.
+    sides: np.ndarray | None = field(default=None, compare=False, repr=False)
+    #: line art: the median width (pixels) of the outline strokes at the ends measured in full; None
+    #: where none was (a filled figure, a limb drawn as one line).
+    outline: float | None = field(default=None, compare=False, repr=False)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -295,7 +304,7 @@ def _agree(widths: np.ndarray, settings: ScanSettings) -> bool:
     """Whether a side's station widths agree: their interquartile range within ``max_spread`` of their
     median plus ``spread_slack`` pixels."""
     q1, q3 = np.percentile(widths, [25, 75])
-    return bool(q3 - q1 <= settings.max_spread * float(np.median(widths)) + settings.spread_slack)
+    return bool(q3 - q1 <= settings.max_spread * abs(float(np.median(widths))) + settings.spread_slack)
 
 
 def _half_maximum(dist: np.ndarray, e: np.ndarray, r: np.ndarray, tol: float, fraction: float) -> np.ndarray:
@@ -325,8 +334,84 @@ def _half_maximum(dist: np.ndarray, e: np.ndarray, r: np.ndarray, tol: float, fr
     return out
 
 
+def _stroke_centres(dist: np.ndarray, s: np.ndarray, r: np.ndarray, min_side: float, max_of_inner: float,
+                    min_cap: float) -> tuple[np.ndarray, np.ndarray]:
+    """Line art: each ray's edge moved from the outline's inner side (its first dark sample) to the middle
+    of the outline stroke, where the stroke ends within max(``min_cap``, ``max_of_inner`` × the inner
+    distance) — a stroke, not a dark region beside the limb (a shoe, hair). Edges at the axis (nearer than
+    ``min_side``: the marker on a line) are left alone. dist (...) the inner distances (NaN: none), s
+    (..., R) the darkness along the rays (≥ 0 dark, without a mask), r (R,) their distances. Returns
+    (the edges, the strokes' widths: NaN where the edge was left alone)."""
+    out = dist.copy()
+    width = np.full(dist.shape, np.nan)
+    flat_d, flat_s, flat_w = out.reshape(-1), s.reshape(-1, s.shape[-1]), width.reshape(-1)
+    step = r[1] - r[0] if len(r) > 1 else 1.0
+    for i in np.flatnonzero(np.isfinite(flat_d) & (flat_d >= min_side)):
+        k0 = int(np.searchsorted(r, flat_d[i]))
+        light = np.flatnonzero(flat_s[i, k0:] < 0)
+        if not len(light):
+            continue
+        k = k0 + int(light[0])  # the first light sample past the stroke: the crossing lies in [k - 1, k]
+        c0, c1 = flat_s[i, k - 1], flat_s[i, k]
+        end = r[k - 1] + (c0 / (c0 - c1) if c0 > c1 else 1.0) * step
+        w = end - flat_d[i]
+        if 0 <= w <= max(min_cap, max_of_inner * flat_d[i]):
+            flat_d[i] += 0.5 * w
+            flat_w[i] = w
+    return out, width
+
+
+def _runs(dark: np.ndarray, r: np.ndarray) -> list[tuple[float, float]]:
+    """The dark runs along one ray, (start, end) distances: dark (R,) bool, r (R,) distances."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], dark.astype(np.int8), [0]])))
+    return [(float(r[a]), float(r[b - 1])) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def _on_one_contour(sd: np.ndarray, e: np.ndarray, r: np.ndarray, min_side: float,
+                    max_width: float) -> tuple[np.ndarray, np.ndarray]:
+    """Line art: stations whose axis point lies on (or within ``min_side`` of) a stroke — the marker put on
+    one of a thin limb's two outlines. Along the station's whole normal line the stroke at the axis is
+    one contour (its middle at c, signed, + to the left) and the nearest next stroke on either side the
+    other (its middle at m), when the limb between them is at most ``max_width`` pixels wide. sd (side,
+    end, station, R) the darkness along the rays (≥ 0 dark, no mask), e the same rays' edge field (≥ 0
+    on an edge or off the mask: the search ends there), r (R,) their distances. Returns the per-side
+    edge distances (side, end, station) — m on the far contour's side, −c on the other (the limb need
+    not straddle its axis) — and where they hold (end, station) bool."""
+    dist = np.full(sd.shape[:3], np.nan)
+    found = np.zeros(sd.shape[1:3], bool)
+    for j in range(sd.shape[1]):
+        for i in range(sd.shape[2]):
+            runs = []
+            for side, sign in ((0, 1.0), (1, -1.0)):
+                dark = sd[side, j, i] >= 0
+                off = np.flatnonzero((e[side, j, i] >= 0) & ~dark)  # off the mask: nothing further counts
+                n = int(off[0]) if len(off) else len(r)
+                runs.append([(sign * a, sign * b) for a, b in _runs(dark[:n], r[:n])])
+            at_axis = [q for q in runs[0] + runs[1] if min(abs(q[0]), abs(q[1])) < min_side]
+            if not at_axis:
+                continue
+            lo = min(min(q) for q in at_axis)
+            hi = max(max(q) for q in at_axis)  # the axis stroke spans [lo, hi] (both rays start in it)
+            c = 0.5 * (lo + hi)
+            beyond = [(0, 0.5 * (a + b)) for a, b in runs[0] if min(a, b) > hi] + \
+                     [(1, 0.5 * (a + b)) for a, b in runs[1] if max(a, b) < lo]
+            if not beyond:
+                continue
+            side, m = min(beyond, key=lambda q: abs(q[1] - c))
+            if abs(m - c) > max_width:
+                continue
+            dist[side, j, i] = abs(m)
+            dist[1 - side, j, i] = -c if side == 0 else c
+            found[j, i] = True
+    return dist, found
+
+
 def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outside: float,
-              image_side: float, settings: ScanSettings, filled: bool = False, graded: bool = False) -> LimbScan:
+              image_side: float, settings: ScanSettings, filled: bool = False, graded: bool = False,
+              stroke: tuple[np.ndarray, float] | None = None) -> LimbScan:
+    """One limb's scan. stroke: line art's darkness field (≥ 0 dark, no mask) and its value outside the
+    image, to put the edges at the outline strokes' middles (:func:`_stroke_centres`) and to measure a
+    limb whose marker lies on one of its outlines (:func:`_on_one_contour`)."""
     d = b - a
     length = float(np.hypot(*d))
     if length < settings.min_length:
@@ -349,6 +434,17 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
     dist = _first_edge(e.reshape(-1, len(r)), r, run).reshape(2, 2, k)  # (side, end, station)
     if graded:
         dist = _half_maximum(dist, e, r, settings.background_tolerance, settings.paint_edge_fraction)
+    contour = np.zeros((2, k), bool)  # (end, station): measured between the stroke at the axis and the next
+    widths = np.full((2, 2, k), np.nan)  # (side, end, station): the outline strokes' widths (line art)
+    if stroke is not None:
+        sd = _sample(stroke[0], xy, stroke[1])
+        dist, widths = _stroke_centres(dist, sd, r, settings.min_side, settings.stroke_of_inner,
+                                       settings.stroke_min_cap)
+        at_axis = (np.isfinite(dist) & (dist < settings.min_side)).any(axis=0)  # (end, station)
+        if at_axis.any():
+            pair, found = _on_one_contour(sd, e, r, settings.min_side, settings.contour_pair_of_length * length)
+            contour = at_axis & found
+            dist = np.where(contour[None], pair, dist)
     if filled:
         _off_figure_stations(dist, e, r, run, settings.off_figure_of_length * length, settings.min_side)
 
@@ -360,7 +456,7 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
     for s in range(2):
         for j in range(2):
             v = dist[s, j]
-            at_axis = np.isfinite(v) & (v < settings.min_side)
+            at_axis = np.isfinite(v) & (v < settings.min_side) & ~contour[j]
             valid = np.isfinite(v) & ~at_axis
             if valid.sum() < settings.min_valid_fraction * k:
                 if at_axis.sum() >= np.isnan(v).sum():
@@ -382,6 +478,14 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
                 continue
             values[s, j] = float(np.median(good))
     both = ~np.isnan(values).any(axis=0)  # (end,): both sides measured
+    thin = max(settings.min_half_width, settings.min_half_width_of_length * length)
+    with np.errstate(invalid="ignore"):
+        lo_hi = np.sort(values, axis=0)
+        end_ok = (both & (values.mean(axis=0) >= thin)
+                  & ((lo_hi[1] <= settings.max_side_ratio * lo_hi[0] + settings.spread_slack) | contour.any(axis=1)))
+    partial = np.where(end_ok[None], values, np.nan)  # the ends measured in full, for a caller's second try
+    w_ok = widths[:, end_ok]
+    outline = float(np.median(w_ok[np.isfinite(w_ok)])) if np.isfinite(w_ok).any() else None
     one_sided = False
     if reasons:
         # a limb against another (the thighs at the crotch, a leg against the hip) shows one clear side:
@@ -395,24 +499,31 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
         narrow = measured < settings.one_sided_min_of_length * length
         if (not (settings.one_sided and filled) or unmeasured.all(axis=0).any() or (unmeasured & ~against).any()
                 or (narrow & unmeasured.any(axis=0)).any()):
-            return LimbScan(limb.name, None, None, f"{limb.name}: {next(iter(reasons.values()))}", stations)
+            return LimbScan(limb.name, None, None, f"{limb.name}: {next(iter(reasons.values()))}", stations,
+                            sides=partial, outline=outline)
         for j in range(2):
             if unmeasured[:, j].any():
                 values[:, j] = measured[j]
         one_sided = True
-    for j in np.flatnonzero(both):
+    for j in np.flatnonzero(both & ~contour.any(axis=1)):  # between two contours one side may be ~0
         lo_side, hi_side = np.sort(values[:, j])
         if hi_side > settings.max_side_ratio * lo_side + settings.spread_slack:
             return LimbScan(limb.name, None, None,
                             f"{limb.name}: the sides disagree near {end_name[j]} ({values[0, j]:.0f} px left, "
                             f"{values[1, j]:.0f} px right; the edges belong to different strokes?)",
-                            stations)
+                            stations, sides=partial, outline=outline)
     half = values.mean(axis=0)  # (end,)
-    thin = max(settings.min_half_width, settings.min_half_width_of_length * length)
     if np.any(half < thin):
         return LimbScan(limb.name, None, None,
                         f"{limb.name}: too thin ({np.min(half):.1f} px half-width < {thin:.1f} px; "
-                        "a stick figure?)", stations)
+                        "a stick figure?)", stations, sides=partial, outline=outline)
+    return _measured(limb.name, a, d, n, values, stations, one_sided, outline)
+
+
+def _measured(name: str, a: np.ndarray, d: np.ndarray, n: np.ndarray, values: np.ndarray,
+              stations: tuple[float, float], one_sided: bool, outline: float | None = None) -> LimbScan:
+    """The scan of a limb from A along d (its unit normal n) whose sides' edges are ``values`` (2 sides,
+    2 ends) pixels from the axis at the ``stations``."""
     t_a, t_b = stations
     c_a, c_b = a + t_a * d, a + t_b * d
     quad = np.array([
@@ -421,7 +532,8 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
         c_b - values[1, 1] * n,
         c_a - values[1, 0] * n,
     ])
-    return LimbScan(limb.name, quad, (float(half[0]), float(half[1])), None, stations, one_sided)
+    half = values.mean(axis=0)
+    return LimbScan(name, quad, (float(half[0]), float(half[1])), None, stations, one_sided, values.copy(), outline)
 
 
 def scan_limbs(
@@ -468,11 +580,28 @@ def scan_limbs(
     field, outside = _edge_field(img, m, style, settings)
     side = float(max(h, w))
     graded = style == "filled" and m is None  # paint against paper, not a mask's yes or no
-    out = [_scan_one(lb, a, b, field, outside, side, settings, style == "filled", graded) for lb, a, b in todo]
+    stroke = _edge_field(img, None, "line", settings) if style == "line" else None
+    out = [_scan_one(lb, a, b, field, outside, side, settings, style == "filled", graded, stroke) for lb, a, b in todo]
     if m is not None and style == "line" and any(s.quad is None for s in out):
         # line art with a mask: a limb the outline scan cannot measure (a stroke inside it, a limb drawn
-        # as one line) is measured on the mask, the figure's silhouette (the outline's outer side)
+        # as one line) is measured on the mask, the figure's silhouette: the outline's outer side. An end
+        # the outline scan did measure on both sides keeps the outline's edges (finer than a mask, which
+        # segmentations often draw a little wide), and the other end's edges move in by half the
+        # outline's width measured there, to the outline's middle too (a stick figure's line, with no
+        # end measured, stays as the mask has it).
         field, outside = _edge_field(img, m, "filled", settings)
-        out = [s if s.quad is not None else _scan_one(lb, a, b, field, outside, side, settings, True)
-               for s, (lb, a, b) in zip(out, todo)]
+        for i, (s, (lb, a, b)) in enumerate(zip(out, todo)):
+            if s.quad is not None:
+                continue
+            on_mask = _scan_one(lb, a, b, field, outside, side, settings, True)
+            keep = np.zeros(2, bool) if s.sides is None else np.isfinite(s.sides).all(axis=0)  # (end,)
+            if on_mask.quad is not None and keep.any() and on_mask.stations == s.stations:
+                d = b - a
+                u = d / float(np.hypot(*d))
+                inset = 0.5 * s.outline if s.outline is not None else 0.0
+                values = np.where(keep[None], s.sides, on_mask.sides - inset)
+                if np.all(values.mean(axis=0) > 0):
+                    on_mask = _measured(lb.name, a, d, np.array([u[1], -u[0]]), values, s.stations,
+                                        on_mask.one_sided, s.outline)
+            out[i] = on_mask
     return out
