@@ -44,6 +44,9 @@ FIT = options(
     click.option("--view", nargs=2, type=float, metavar="AZ EL", help="The artist's view relative to the character (degrees); searched when not given."),
     click.option("--camera", "camera_path", type=PathArg, help="A known camera (celproxy.camera): the prior is registered under it; else a camera is estimated."),
     click.option("--focal", type=float, help=FOCAL_HELP),
+    click.option("--height", type=float, metavar="METRES",
+                 help="The drawn character's standing height: the prior is scaled to it (else it keeps its actor's size, "
+                      "which sets every depth when the camera is estimated)."),
     click.option("--band", type=int, help="Sakoe-Chiba band of the time warp, drawn frames."),
     click.option("--prior-range", metavar="START:END", help="Use only these frames of the clip (file frames, END exclusive)."),
     MARKERS_MAP,

@@ -463,6 +463,8 @@ class InputLimits:
     max_annotation_bytes: int = 1 << 30
     #: Largest magnitude of a BVH number (an offset in millimetres or an angle in degrees): 10 km in mm.
     max_bvh_value: float = 1.0e7
+    #: Metres of a drawn character's standing height (--height): a doll to a giant.
+    height_range: tuple[float, float] = (0.1, 10.0)
 
 
 INPUT_LIMITS = InputLimits()

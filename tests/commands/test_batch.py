@@ -127,6 +127,19 @@ def test_bad_shot_list_is_refused_with_its_field(material, tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+def test_shot_height_is_read_and_checked(material, tmp_path):
+    """``height`` (the drawn character's, metres) reaches the shot; a height that is not one is refused."""
+    from celproxy.io.shots import read_shots
+
+    good = material / "height.toml"
+    good.write_text('[[shot]]\nname = "a"\ndrawing = "side/drawing.json"\nprior = "prior.bvh"\nheight = 1.2\n')
+    (shot,) = read_shots(good)
+    assert shot.height == 1.2 and shot.settings()["height"] == 1.2
+    good.write_text('[[shot]]\nname = "a"\ndrawing = "side/drawing.json"\nprior = "prior.bvh"\nheight = 0.0\n')
+    with pytest.raises(InputError, match=r"field 'shot\[0\]\.height'"):
+        read_shots(good)
+
+
 def test_output_holding_an_input_is_refused(material):
     """OUT_DIR = the folder of the drawings: refused before any work, nothing written."""
     shots = _shots(material, simulate=False)

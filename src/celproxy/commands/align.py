@@ -7,14 +7,16 @@ other commands that fit a prior (``solve``, the web app, the demo) call :func:`r
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..config import SETTINGS, Settings
+from ..config import INPUT_LIMITS, SETTINGS, Settings
 from ..core.drawing import DrawnSequence, with_derived_markers
+from ..core.markers import figure_chain
 from ..core.motion import Motion
+from ..core.units import CHAIN_OF_STATURE
 from ..core.view import facing_yaw, relative_azimuth, world_azimuth
 from ..errors import InputError
 from ..io.camera_json import read_camera
@@ -23,7 +25,7 @@ from ..io.mocap import MocapClip, read_clip
 from ..pipeline import PriorAlignment, align_prior
 from .options import parse_range, parse_weights
 
-__all__ = ["AlignRun", "run_align", "write_align", "align_command"]
+__all__ = ["AlignRun", "run_align", "prior_at_height", "write_align", "align_command"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,7 +57,7 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
               focal: float | None = None, band: int | None = None, prior_range: str | None = None,
               markers_map: Path | None = None, weights=None, output: Path | None = None,
               extra_inputs: tuple = (), force: bool = False, drawing: DrawnSequence | None = None,
-              confirmed_only: bool = False) -> AlignRun:
+              confirmed_only: bool = False, height: float | None = None) -> AlignRun:
     """Load, align (:func:`celproxy.pipeline.align_prior`), and return an :class:`AlignRun`.
 
     ``view``: (azimuth, elevation) relative to the character, degrees (None: searched). ``weights``:
@@ -64,6 +66,9 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
     every input (``extra_inputs`` too) before the fit, so a run that could not write its result fails at
     once. ``drawing``: the drawing already read from ``drawing_path`` (not read again). The drawing's
     suggested markers (``celproxy propagate``) are fitted as drawn, unless ``confirmed_only``.
+    ``height``: the drawn character's standing height, metres: the prior is scaled to it first
+    (:func:`prior_at_height`); else it keeps its actor's size, which with the camera estimated sets
+    every depth (a note says so).
     """
     from ..io.outdir import check_output_folder
 
@@ -86,6 +91,16 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
         raise InputError(f"--prior-range starts past the clip's {clip.motion.n_frames} frames", field="prior-range")
     motion = clip.motion.slice(start_in_clip, stop_in_clip)
     markers = motion.markers(clip.profile)
+    size_note = None
+    if height is not None:
+        motion, factor, actor = prior_at_height(motion, markers, clip.profile.markers, height)
+        markers = markers * factor
+        size_note = (f"the prior scaled x{factor:.2f} to a character {height:.2f} m tall (--height; its actor is about "
+                     f"{actor:.2f} m)")
+    elif camera_path is None:
+        actor = figure_chain(markers, clip.profile.markers) / CHAIN_OF_STATURE
+        size_note = (f"the camera is estimated: every depth assumes the drawn character is the prior's actor's size, "
+                     f"about {actor:.2f} m tall (give --height to set the character's)")
     camera = read_camera(camera_path, n_frames=drawing.n_frames) if camera_path else None
     if camera is not None and tuple(camera.image_size) != tuple(drawing.image_size):
         raise InputError(f"the camera is for {camera.image_size[0]}x{camera.image_size[1]} images but the drawing "
@@ -95,11 +110,27 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
     in_world = None if view is None else (world_azimuth(view[0], yaw), view[1])
     al = align_prior(drawing, markers, clip.profile.markers, motion.fps,
                      view=in_world, camera=camera, focal=focal, band=band, settings=settings)
+    if size_note is not None:
+        al = replace(al, notes=al.notes + (size_note,))
     # a mirrored prior's view is in the reflected world, where the character faces −yaw
     facing = -yaw if al.mirrored else yaw
     rel = (relative_azimuth(al.view[0], facing), al.view[1])
     return AlignRun(al, clip, motion, markers, rel, clip.first_frame + start_in_clip, tuple(inputs), drawing, derived,
                     settings)
+
+
+def prior_at_height(motion: Motion, markers: np.ndarray, names: tuple[str, ...],
+                    height: float) -> tuple[Motion, float, float]:
+    """The prior clip performed by a figure ``height`` metres tall: (the scaled motion, the factor, its
+    actor's height in metres). Heights come from the ankle–pelvis–head chain
+    (:func:`~celproxy.core.markers.figure_chain`, :data:`~celproxy.core.units.CHAIN_OF_STATURE` × the
+    height); markers (N, M, 3) the clip's, ``names`` their markers."""
+    lo, hi = INPUT_LIMITS.height_range
+    if not (np.isfinite(height) and lo <= height <= hi):
+        raise InputError(f"--height must be a standing height of {lo:g} to {hi:g} m, got {height!r}", field="height")
+    actor = figure_chain(markers, names) / CHAIN_OF_STATURE
+    factor = height / actor
+    return motion.scaled(factor), factor, actor
 
 
 def write_align(run: AlignRun, folder: Path) -> list[str]:

@@ -141,7 +141,7 @@ def run_shot(shot: Shot, out_dir: str | os.PathLike, digest: str) -> ShotOutcome
         with threadpool_limits(1), output_folder(out, inputs=shot_inputs(shot)) as tmp:
             t = time.perf_counter()
             run = run_solve(shot.drawing, shot.prior, tmp / "solve", view=shot.view, camera_path=shot.camera,
-                            levels=shot.levels, focal=shot.focal, prior_range=shot.prior_range,
+                            levels=shot.levels, focal=shot.focal, height=shot.height, prior_range=shot.prior_range,
                             weights=shot.weights)
             times["solve"] = time.perf_counter() - t
             if shot.simulate is not None:

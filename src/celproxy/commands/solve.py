@@ -42,7 +42,8 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
               focal: float | None = None, band: int | None = None, prior_range: str | None = None,
               markers_map: Path | None = None, weights=None,
               pca_set: tuple[Path, ...] = (), pca_dims: str | int | None = None, force: bool = False,
-              usd_ascii: bool = False, confirmed_only: bool = False, progress: Callable[[str], None] | None = None) -> SolveRun:
+              usd_ascii: bool = False, confirmed_only: bool = False, height: float | None = None,
+              progress: Callable[[str], None] | None = None) -> SolveRun:
     """``celproxy solve``: the whole chain, written into ``output`` (replaced as a whole).
 
     ``levels``, ``points``: names or comma-separated text; ``weights``: ``SECTION.NAME=VALUE`` overrides;
@@ -73,7 +74,7 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
     say(f"fitting the prior to {drawing.n_frames} frames: time warp, view, camera")
     run = run_align(drawing_path, prior_path, view=view, camera_path=camera_path, focal=focal,
                     band=band, prior_range=prior_range, markers_map=markers_map, weights=settings,
-                    extra_inputs=(library, *pca_set), drawing=drawing)  # the output was checked above
+                    extra_inputs=(library, *pca_set), drawing=drawing, height=height)  # the output was checked above
     al, clip, rel = run.alignment, run.clip, run.relative_view
     images = masks = None
     if "volumes" in levels:

@@ -20,6 +20,8 @@ import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ..errors import InputError
 
 __all__ = [
@@ -32,6 +34,7 @@ __all__ = [
     "UPPER_BODY",
     "LOWER_BODY",
     "FOOT_MARKERS",
+    "figure_chain",
     "Limb",
     "MarkerProfile",
     "PROFILES",
@@ -409,3 +412,25 @@ def detect_profile(
         name, markers, tuple(mapped[m] for m in markers),
         tuple(m for m in MARKERS if m not in mapped),
     )
+
+
+def figure_chain(markers: np.ndarray, names: tuple[str, ...]) -> float:
+    """The figure's ankle–pelvis–head chain, metres: the median over frames of its legs (hip–knee–ankle,
+    the mean of the two sides), pelvis–neck and neck–head marker distances (pelvis–head where it has no
+    neck marker); about :data:`celproxy.core.units.CHAIN_OF_STATURE` × its standing height.
+
+    markers : (N, M, 3) metres, ``names`` (M,) their markers. Raises InputError when the legs, the
+    pelvis or the head are missing."""
+    need = ("pelvis", "head", "l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle")
+    missing = [m for m in need if m not in names]
+    if missing:
+        raise InputError(f"the figure's size needs its {', '.join(missing)} markers", field="markers")
+    X = np.asarray(markers, dtype=float)
+
+    def length(*chain: str) -> float:
+        cols = [names.index(m) for m in chain]
+        return float(np.nanmedian(np.linalg.norm(np.diff(X[:, cols], axis=1), axis=-1).sum(axis=1)))
+
+    legs = 0.5 * (length("l_hip", "l_knee", "l_ankle") + length("r_hip", "r_knee", "r_ankle"))
+    trunk = length("pelvis", "neck", "head") if "neck" in names else length("pelvis", "head")
+    return legs + trunk

@@ -142,6 +142,18 @@ class Motion:
         """(F, M, 3) float, metres: canonical marker positions, in ``profile.markers`` order."""
         return self.joint_positions()[:, list(profile.joints)]
 
+    def scaled(self, factor: float) -> Motion:
+        """The same motion performed by a figure ``factor`` times the size: every length (the rest offsets,
+        the root's path, any animated translations) times ``factor``, the rotations kept; its joints'
+        positions are this motion's times ``factor``."""
+        from dataclasses import replace
+
+        jt = None if self.joint_translations is None else self.joint_translations * factor
+        out = Motion(self.fps, replace(self.skeleton, offsets=self.skeleton.offsets * factor),
+                     self.root_translation * factor, self.rotations, jt)
+        known = self.known_positions()
+        return out if known is None else out.with_positions(known * factor)
+
     def slice(self, start: int, stop: int | None = None, step: int = 1) -> Motion:
         """Frames ``start:stop:step`` as a new motion (fps divided by ``step``)."""
         sl = slice(start, stop, step)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["UNITS", "REFERENCE_HEIGHT", "PLAUSIBLE_RATIO", "guess_units", "up_axis_rotation", "axis_name"]
+__all__ = ["UNITS", "CHAIN_OF_STATURE", "REFERENCE_HEIGHT", "PLAUSIBLE_RATIO", "guess_units", "up_axis_rotation", "axis_name"]
 
 #: Length of one file unit in metres.
 UNITS: dict[str, float] = {
@@ -20,6 +20,11 @@ UNITS: dict[str, float] = {
     "cmu": 0.05644,  # CMU cgspeed conversions: inches / 0.45
     "dm": 0.1,
 }
+
+#: The ankle → pelvis → head-joint chain of a standing figure over its height (an adult's proportion,
+#: Drillis & Contini's segment lengths: thigh 0.245, shank 0.246, hip to the base of the neck 0.32 and on
+#: to the head joint 0.05 of the height).
+CHAIN_OF_STATURE: float = 0.85
 
 #: Ankle → pelvis → head-joint chain length of an adult, metres (about 0.85 × standing height).
 REFERENCE_HEIGHT: float = 1.45

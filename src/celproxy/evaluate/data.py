@@ -83,7 +83,7 @@ class Settings:
     matrix_truths: tuple[str, ...] | None = None
     matrix_priors: tuple[str, ...] | None = None
     matrix_views: tuple[float, ...] = (90.0, 45.0)
-    matrix_modes: tuple[str, ...] = ("known", "estimated")
+    matrix_modes: tuple[str, ...] = ("known", "estimated", "height")
 
 
 FULL = Settings(

@@ -5,8 +5,11 @@ A cell: :mod:`celproxy.synth` draws the truth clip (48 frames at 24 fps, 640×48
 tracking camera framing the character, about 4.5 m away) from its side (90°) or three quarters (45°);
 the prior is fitted (:func:`celproxy.pipeline.align_prior`, the view searched) and its depth compared with
 the truth in camera coordinates (mean |z − z_true| over every marker and frame, metres; an estimated
-camera's own coordinates against the true camera's). With the camera known, level 3 is solved too and
-its left wrist compared with level 1's (the sides of a mirrored prior). ``benchmarks/bench_prior_fit.py``
+camera's own coordinates against the true camera's). Mode "height" is the camera estimated with the drawn
+character's height given (``--height``: the prior scaled to the truth's height first), which an estimated
+camera cannot find: the absolute depth of a drawing seen through a given focal length is the figure's size
+over its size in pixels. With the camera known, level 3 is solved too and its left wrist compared with
+level 1's (the sides of a mirrored prior). ``benchmarks/bench_prior_fit.py``
 prints the same matrix with the speed beside the fit before issue 13 and an independent reference.
 """
 
@@ -54,6 +57,7 @@ def cell(args) -> dict:
     data_dir, truth, view, prior_path, mode = args
     from threadpoolctl import threadpool_limits
 
+    from ..core.markers import figure_chain
     from ..io.mocap import read_clip
     from ..pipeline import align_prior, solve_proxy
 
@@ -64,9 +68,13 @@ def cell(args) -> dict:
         F = d.n_frames
         p = read_clip(Path(data_dir) / "mocap" / prior_path)
         kw = {"camera": scene.camera} if mode == "known" else {"focal": float(scene.camera.K[0, 0, 0])}
+        markers = p.markers()
+        if mode == "height":  # as celproxy.commands.align.prior_at_height does for --height
+            t = read_clip(Path(data_dir) / "mocap" / truth)
+            markers = markers * (figure_chain(t.markers(), t.profile.markers) / figure_chain(markers, p.profile.markers))
         with threadpool_limits(1):
             t0 = time.perf_counter()
-            al = align_prior(d, p.markers(), p.profile.markers, p.motion.fps, **kw)
+            al = align_prior(d, markers, p.profile.markers, p.motion.fps, **kw)
             out["seconds"] = time.perf_counter() - t0
             names = al.markers
             dcols = [d.markers.index(m) for m in names]
@@ -99,8 +107,8 @@ def all_priors(data_dir: str) -> list[str]:
 
 def run_matrix(data_dir: str, mode: str, truths=TRUTHS, priors=None, views=VIEWS, workers: int = 2,
                say: Callable[[str], None] = lambda s: None) -> list[dict]:
-    """Every cell (truth × view × prior, the truth itself left out) for camera ``mode`` ("known" or
-    "estimated"), in ``workers`` processes."""
+    """Every cell (truth × view × prior, the truth itself left out) for camera ``mode`` ("known",
+    "estimated", or "height": estimated, the character's height given), in ``workers`` processes."""
     priors = all_priors(data_dir) if priors is None else list(priors)
     jobs = [(str(data_dir), t, v, p, mode) for t in truths for v in views for p in priors if p != t]
     say(f"evaluate: prior x truth matrix, camera {mode}: {len(jobs)} cells")

@@ -757,7 +757,19 @@ def _matrix_section(S: Settings, matrix: dict | None, summary: dict) -> list[str
     for mode, rows in matrix.items():
         s = summarize(rows)
         summary[f"matrix_{mode}"] = {k: v for k, v in s.items() if k not in ("failed", "worst")}
-        L += [f"### Camera {mode}", ""] + matrix_lines(rows) + [""]
+        title = {"height": "estimated, the character's height given (`--height`)"}.get(mode, mode)
+        L += [f"### Camera {title}", ""]
+        if mode == "estimated":
+            L += ["The prior keeps its actor's size here, and through the given focal length that size sets the "
+                  "depth: the cmu-cc clips share one retargeted rig 1.83–1.87 m tall, the cmu-cgspeed subjects are "
+                  "1.42–1.49 m (`celproxy.core.markers.figure_chain` / 0.85), so a cmu-cc prior on a cmu-cgspeed "
+                  "truth is placed 23–32 % too far (and the other way round 19–24 % too near): about a metre at "
+                  "4.5 m, however well it fits. Every such fit says so in a note, and `--height` removes it.",
+                  ""]
+        if mode == "height":
+            L += ["The same fits with the prior first scaled to the truth's height, as `--height` does: what is "
+                  "left is the fit's own error.", ""]
+        L += matrix_lines(rows) + [""]
         w = s["worst"]
         verdict = []
         if w is not None:

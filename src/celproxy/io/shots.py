@@ -5,7 +5,7 @@ defaults. Paths are relative to the TOML file's folder. Keys (docs/formats.md, "
 
 ``name`` (the shot's output folder; letters, digits, ``-``, ``_``, ``.``), ``drawing`` (a celproxy
 drawing), ``prior`` (a BVH clip or a library folder), ``camera`` (a celproxy camera) or ``view``
-([azimuth, elevation], relative to the character), ``focal`` (pixels), ``levels`` (of points, volumes,
+([azimuth, elevation], relative to the character), ``focal`` (pixels), ``height`` (the drawn character's standing height, metres), ``levels`` (of points, volumes,
 skeleton), ``prior_range`` ("START:END"), ``weights`` (["SECTION.NAME=VALUE", …]), ``simulate`` (a
 table: ``recipe``, ``samples``, ``resolution``) and ``composite`` (true: composite the renders onto the
 drawing; needs ``simulate``).
@@ -26,7 +26,7 @@ from .jsonfile import check_regular_file
 
 __all__ = ["Shot", "SimulateStep", "read_shots", "SHOT_KEYS"]
 
-SHOT_KEYS = ("name", "drawing", "prior", "camera", "view", "focal", "levels", "prior_range", "weights", "simulate",
+SHOT_KEYS = ("name", "drawing", "prior", "camera", "view", "focal", "height", "levels", "prior_range", "weights", "simulate",
              "composite")
 _SIMULATE_KEYS = ("recipe", "samples", "resolution")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
@@ -51,6 +51,7 @@ class Shot:
     camera: Path | None = None
     view: tuple[float, float] | None = None
     focal: float | None = None
+    height: float | None = None
     levels: tuple[str, ...] = ("points", "volumes")
     prior_range: str | None = None
     weights: tuple[str, ...] = ()
@@ -62,7 +63,7 @@ class Shot:
     def settings(self) -> dict[str, Any]:
         """Everything but the paths' contents that decides the shot's result (for its content hash)."""
         return {"levels": list(self.levels), "view": None if self.view is None else list(self.view),
-                "focal": self.focal, "prior_range": self.prior_range, "weights": list(self.weights),
+                "focal": self.focal, "height": self.height, "prior_range": self.prior_range, "weights": list(self.weights),
                 "simulate": None if self.simulate is None else [self.simulate.recipe, self.simulate.samples,
                                                                  self.simulate.resolution],
                 "composite": self.composite, "camera": self.camera is not None}
@@ -130,6 +131,8 @@ def _shot(entry: dict, defaults: dict, base: Path, src: str, where: str) -> Shot
                 prior=_path(d["prior"], base, src, f"{where}.prior"),
                 camera=None if d.get("camera") is None else _path(d["camera"], base, src, f"{where}.camera"),
                 view=view, focal=None if d.get("focal") is None else _number(d["focal"], src, f"{where}.focal", low=1),
+                height=None if d.get("height") is None else _number(d["height"], src, f"{where}.height",
+                                                                      low=INPUT_LIMITS.height_range[0]),
                 levels=tuple(levels), prior_range=prior_range, weights=tuple(weights), simulate=step,
                 composite=composite, where=where)
 
