@@ -210,6 +210,9 @@ class ScanSettings:
     #: outlines) measures from that stroke to the nearest next one on either side, when the two are at
     #: most this fraction of the limb's length apart (a limb's full width is 0.1-0.35 of its length).
     contour_pair_of_length: float = 0.5
+    #: ... unless the other side's next stroke is less than this many times as far: strokes about as near
+    #: on both sides put the stroke at the axis in the limb's middle (a crease), not on its outline.
+    contour_ambiguity: float = 1.5
     #: The background colour is the median of a border strip this fraction of the image's smaller side
     #: wide (at least one pixel).
     border_of_image: float = 0.02

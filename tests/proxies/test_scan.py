@@ -148,6 +148,41 @@ def test_stick_figure_warns(width, style):
     assert "edge at the axis" in s.warning or "too thin" in s.warning
 
 
+def test_marker_on_one_outline_of_a_thin_limb():
+    """A thin limb drawn with two outlines (their middles 5 px either side of its axis), its markers put
+    on the left outline: each station measures from the stroke it sits on to the next one; the quad's
+    corners lie on the two outlines. A single line with another stroke more than half the limb's length
+    away (another limb) is still a limb drawn as one line; nearer, the two are read as its outlines. A
+    line along the middle of an outlined limb (a crease), with strokes as near on both sides, is not an
+    outline."""
+    a, d, n = _frame(A, B)
+    img = line_art(_step(5, 5), _step(5, 5))
+    on_line = {"l_elbow": tuple(a + 5 * n), "l_wrist": tuple(a + d + 5 * n)}
+    (s,) = scan_limbs(img, on_line, limbs=FOREARM, style="line")
+    assert s.warning is None and s.half_widths == pytest.approx((5, 5), rel=0.15)
+    for corner, across in zip(s.quad, (0, 0, -10, -10)):  # from the shifted axis: the left line, the right one
+        assert float(np.dot(corner - (a + 5 * n), n)) == pytest.approx(across, abs=1.0)
+    # a 100 px limb (searched 80 px out) drawn as one line, another line parallel to it 60 px away
+    pa, pb = (50.0, 60.0), (150.0, 60.0)
+    for gap, paired in ((60, False), (30, True)):
+        im = Image.new("RGB", (320, 240), "white")
+        draw = ImageDraw.Draw(im)
+        draw.line([pa, pb], fill=(30, 30, 30), width=2)
+        draw.line([(pa[0], pa[1] + gap), (pb[0], pb[1] + gap)], fill=(30, 30, 30), width=2)
+        (one,) = scan_limbs(np.asarray(im), {"l_elbow": pa, "l_wrist": pb}, limbs=FOREARM, style="line")
+        assert (one.quad is not None) == paired, gap
+        if paired:  # the two lines as the limb's outlines, 30 px apart
+            assert one.half_widths == pytest.approx((15, 15), abs=1.0)
+        else:
+            assert "edge at the axis" in one.warning
+    # a crease along the middle of a limb outlined 12 px either side, the markers on it: not an outline
+    img = line_art(_step(12, 12), _step(12, 12))
+    crease = Image.fromarray(img)
+    ImageDraw.Draw(crease).line([A, B], fill=(30, 30, 30), width=2)
+    (s,) = scan_limbs(np.asarray(crease), POINTS, limbs=FOREARM, style="line")
+    assert s.quad is None and "edge at the axis" in s.warning
+
+
 def test_no_edge_within_cap_and_overlap():
     # a line-art limb open on one side: no edge within the cap
     a, d, n = _frame(A, B)

@@ -368,11 +368,13 @@ def _runs(dark: np.ndarray, r: np.ndarray) -> list[tuple[float, float]]:
 
 
 def _on_one_contour(sd: np.ndarray, e: np.ndarray, r: np.ndarray, min_side: float,
-                    max_width: float) -> tuple[np.ndarray, np.ndarray]:
+                    max_width: float, ambiguity: float) -> tuple[np.ndarray, np.ndarray]:
     """Line art: stations whose axis point lies on (or within ``min_side`` of) a stroke — the marker put on
     one of a thin limb's two outlines. Along the station's whole normal line the stroke at the axis is
     one contour (its middle at c, signed, + to the left) and the nearest next stroke on either side the
-    other (its middle at m), when the limb between them is at most ``max_width`` pixels wide. sd (side,
+    other (its middle at m), when the limb between them is at most ``max_width`` pixels wide and the
+    other side's next stroke is more than ``ambiguity`` times as far (else the stroke at the axis may run
+    along the limb's middle, a crease or a seam, with the outlines either side). sd (side,
     end, station, R) the darkness along the rays (≥ 0 dark, no mask), e the same rays' edge field (≥ 0
     on an edge or off the mask: the search ends there), r (R,) their distances. Returns the per-side
     edge distances (side, end, station) — m on the far contour's side, −c on the other (the limb need
@@ -400,6 +402,8 @@ def _on_one_contour(sd: np.ndarray, e: np.ndarray, r: np.ndarray, min_side: floa
             side, m = min(beyond, key=lambda q: abs(q[1] - c))
             if abs(m - c) > max_width:
                 continue
+            if any(o != side and abs(mo - c) < ambiguity * abs(m - c) for o, mo in beyond):
+                continue  # strokes about as near on both sides: a line along the limb's middle (a crease)
             dist[side, j, i] = abs(m)
             dist[1 - side, j, i] = -c if side == 0 else c
             found[j, i] = True
@@ -442,7 +446,8 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
                                        settings.stroke_min_cap)
         at_axis = (np.isfinite(dist) & (dist < settings.min_side)).any(axis=0)  # (end, station)
         if at_axis.any():
-            pair, found = _on_one_contour(sd, e, r, settings.min_side, settings.contour_pair_of_length * length)
+            pair, found = _on_one_contour(sd, e, r, settings.min_side, settings.contour_pair_of_length * length,
+                                          settings.contour_ambiguity)
             contour = at_axis & found
             dist = np.where(contour[None], pair, dist)
     if filled:
