@@ -98,9 +98,13 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
         size_note = (f"the prior scaled x{factor:.2f} to a character {height:.2f} m tall (--height; its actor is about "
                      f"{actor:.2f} m)")
     elif camera_path is None:
-        actor = figure_chain(markers, clip.profile.markers) / CHAIN_OF_STATURE
-        size_note = (f"the camera is estimated: every depth assumes the drawn character is the prior's actor's size, "
-                     f"about {actor:.2f} m tall (give --height to set the character's)")
+        try:
+            actor = figure_chain(markers, clip.profile.markers) / CHAIN_OF_STATURE
+            size_note = (f"the camera is estimated: every depth assumes the drawn character is the prior's actor's "
+                         f"size, about {actor:.2f} m tall (give --height to set the character's)")
+        except InputError:  # a rig without legs or a head: no size to state (--height would say so)
+            size_note = ("the camera is estimated: every depth assumes the drawn character is the prior's actor's "
+                         "size (give --height to set the character's)")
     camera = read_camera(camera_path, n_frames=drawing.n_frames) if camera_path else None
     if camera is not None and tuple(camera.image_size) != tuple(drawing.image_size):
         raise InputError(f"the camera is for {camera.image_size[0]}x{camera.image_size[1]} images but the drawing "

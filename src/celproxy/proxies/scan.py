@@ -560,7 +560,8 @@ def scan_limbs(
         ``mask == 0``; with ``"line"`` the mask's boundary also ends the search.
     style : ``"line"``, ``"filled"`` or ``"auto"`` (:func:`drawing_style` over the limbs' axes). Line
         art with a mask: a limb the outline scan cannot measure is measured on the mask (the figure's
-        silhouette, the outline's outer side).
+        silhouette, the outline's outer side), except at an end the outline scan measured in full; the
+        mask's edges move in by half the limb's outline width where it has one.
     limbs : the limbs to scan; those whose two markers are not both present are skipped.
 
     Returns
