@@ -211,8 +211,11 @@ class ScanSettings:
     #: most this fraction of the limb's length apart (a limb's full width is 0.1-0.35 of its length).
     contour_pair_of_length: float = 0.5
     #: ... unless the other side's next stroke is less than this many times as far: strokes about as near
-    #: on both sides put the stroke at the axis in the limb's middle (a crease), not on its outline.
-    contour_ambiguity: float = 1.5
+    #: on both sides put the stroke at the axis in the limb's middle (a crease), or make it the outline of
+    #: a nearer limb over this one (on the bundled sample, 1.5 let 10 such limb-frames through, 8 of them
+    #: at about half their width, 2.5 two, 3 none; AnimatedDrawings char2's thin limbs measure alike at
+    #: 1.5 and 3)
+    contour_ambiguity: float = 3.0
     #: The background colour is the median of a border strip this fraction of the image's smaller side
     #: wide (at least one pixel).
     border_of_image: float = 0.02

@@ -154,7 +154,7 @@ def test_marker_on_one_outline_of_a_thin_limb():
     corners lie on the two outlines. A single line with another stroke more than half the limb's length
     away (another limb) is still a limb drawn as one line; nearer, the two are read as its outlines. A
     line along the middle of an outlined limb (a crease), with strokes as near on both sides, is not an
-    outline."""
+    outline, nor is the outline of a nearer limb over the limb (its other outline twice as far)."""
     a, d, n = _frame(A, B)
     img = line_art(_step(5, 5), _step(5, 5))
     on_line = {"l_elbow": tuple(a + 5 * n), "l_wrist": tuple(a + d + 5 * n)}
@@ -175,12 +175,14 @@ def test_marker_on_one_outline_of_a_thin_limb():
             assert one.half_widths == pytest.approx((15, 15), abs=1.0)
         else:
             assert "edge at the axis" in one.warning
-    # a crease along the middle of a limb outlined 12 px either side, the markers on it: not an outline
-    img = line_art(_step(12, 12), _step(12, 12))
-    crease = Image.fromarray(img)
-    ImageDraw.Draw(crease).line([A, B], fill=(30, 30, 30), width=2)
-    (s,) = scan_limbs(np.asarray(crease), POINTS, limbs=FOREARM, style="line")
-    assert s.quad is None and "edge at the axis" in s.warning
+    # a crease along the middle of a limb outlined 12 px either side, the markers on it: not an outline;
+    # nor the outline of a nearer limb drawn over this one, whose other outline lies 24 px further
+    for left, right in ((12, 12), (12, 24)):
+        img = line_art(_step(left, left), _step(right, right))
+        crease = Image.fromarray(img)
+        ImageDraw.Draw(crease).line([A, B], fill=(30, 30, 30), width=2)
+        (s,) = scan_limbs(np.asarray(crease), POINTS, limbs=FOREARM, style="line")
+        assert s.quad is None and "edge at the axis" in s.warning, (left, right)
 
 
 def test_no_edge_within_cap_and_overlap():

@@ -367,14 +367,24 @@ def _runs(dark: np.ndarray, r: np.ndarray) -> list[tuple[float, float]]:
     return [(float(r[a]), float(r[b - 1])) for a, b in zip(edges[::2], edges[1::2])]
 
 
+def _along(sd: np.ndarray, at: float, r: np.ndarray, fraction: float) -> bool:
+    """Whether a stroke runs along the limb at signed offset ``at`` (+ to the left) pixels from its axis:
+    dark there at ``fraction`` of one end's stations or more. sd (side, station, R) the darkness along
+    the rays, r (R,) their distances."""
+    k = min(int(np.searchsorted(r, abs(at))), len(r) - 1)
+    return bool(np.mean(sd[0 if at >= 0 else 1, :, k] >= 0) >= fraction)
+
+
 def _on_one_contour(sd: np.ndarray, e: np.ndarray, r: np.ndarray, min_side: float,
-                    max_width: float, ambiguity: float) -> tuple[np.ndarray, np.ndarray]:
+                    max_width: float, ambiguity: float, parallel: float) -> tuple[np.ndarray, np.ndarray]:
     """Line art: stations whose axis point lies on (or within ``min_side`` of) a stroke — the marker put on
     one of a thin limb's two outlines. Along the station's whole normal line the stroke at the axis is
     one contour (its middle at c, signed, + to the left) and the nearest next stroke on either side the
     other (its middle at m), when the limb between them is at most ``max_width`` pixels wide and the
     other side's next stroke is more than ``ambiguity`` times as far (else the stroke at the axis may run
-    along the limb's middle, a crease or a seam, with the outlines either side). sd (side,
+    along the limb's middle, a crease or a seam, with the outlines either side), and when both strokes
+    run along the limb: dark at their offsets at ``parallel`` of the end's stations (a line across the
+    limb, such as another limb's outline over it, is dark at one). sd (side,
     end, station, R) the darkness along the rays (≥ 0 dark, no mask), e the same rays' edge field (≥ 0
     on an edge or off the mask: the search ends there), r (R,) their distances. Returns the per-side
     edge distances (side, end, station) — m on the far contour's side, −c on the other (the limb need
@@ -404,6 +414,8 @@ def _on_one_contour(sd: np.ndarray, e: np.ndarray, r: np.ndarray, min_side: floa
                 continue
             if any(o != side and abs(mo - c) < ambiguity * abs(m - c) for o, mo in beyond):
                 continue  # strokes about as near on both sides: a line along the limb's middle (a crease)
+            if not (_along(sd[:, j], c, r, parallel) and _along(sd[:, j], m, r, parallel)):
+                continue  # a line across the limb (another limb's outline), not one running beside its axis
             dist[side, j, i] = abs(m)
             dist[1 - side, j, i] = -c if side == 0 else c
             found[j, i] = True
@@ -447,7 +459,7 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
         at_axis = (np.isfinite(dist) & (dist < settings.min_side)).any(axis=0)  # (end, station)
         if at_axis.any():
             pair, found = _on_one_contour(sd, e, r, settings.min_side, settings.contour_pair_of_length * length,
-                                          settings.contour_ambiguity)
+                                          settings.contour_ambiguity, settings.min_valid_fraction)
             contour = at_axis & found
             dist = np.where(contour[None], pair, dist)
     if filled:
