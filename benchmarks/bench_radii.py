@@ -10,7 +10,8 @@ camera estimated, and its volumes' radius sources counted.
 
 Then the limb scan's half-widths beside widths measured by hand on Watercolor-Man (HAND below) and on
 char1-char4 (HAND_CHARACTERS; measured after the scan's settings were chosen on Watercolor-Man): the share
-within 15 % of the hand value, and the scan's median ratio to it.
+within 15 % of the hand value, and the scan's median ratio to it. Last, the bundled sample, synthetic line art
+whose radii are known: the share measured and the scan's ratio to the truth.
 """
 
 from __future__ import annotations
@@ -117,6 +118,44 @@ def hand_comparison(data: Path) -> dict[str, list[tuple[bool, list[float]]]]:
     return out
 
 
+def sample_truth() -> tuple[int, int, list[float]]:
+    """The bundled sample (synthetic line art of CMU 12_01, whose limbs are drawn at known radii, outline
+    centred on the contour): (limb-frames measured, limb-frames scanned, the scan's half-width over the
+    true one at each measured end)."""
+    import numpy as np
+
+    from celproxy.commands.demo import sample_dir
+    from celproxy.core.markers import LIMBS
+    from celproxy.io.camera_json import read_camera
+    from celproxy.io.drawing_json import read_drawing
+    from celproxy.io.truth_json import read_truth
+    from celproxy.proxies.scan import scan_limbs
+    from celproxy.synth import LIMB_RADII
+
+    root = sample_dir()
+    seq = read_drawing(root / "drawing.json")
+    images = read_frame_images(seq.images)
+    truth = read_truth(root / "truth.json")
+    focal = read_camera(root / "camera.json", n_frames=seq.n_frames).frames(seq.n_frames).K[:, 0, 0]
+    limbs = {lb.name: lb for lb in LIMBS}
+    measured = scanned = 0
+    ratios = []
+    for i in range(seq.n_frames):
+        pts = {m: seq.points[i, k] for k, m in enumerate(seq.markers) if np.isfinite(seq.points[i, k]).all()}
+        for sc in scan_limbs(images[i], pts):
+            if sc.limb not in LIMB_RADII:
+                continue
+            scanned += 1
+            if sc.half_widths is None:
+                continue
+            measured += 1
+            lb = limbs[sc.limb]
+            ra, rb = (focal[i] * r / truth["depth"][i, truth["markers"].index(m)]
+                      for r, m in zip(LIMB_RADII[sc.limb], (lb.start, lb.end)))
+            ratios += [w / (ra + t * (rb - ra)) for t, w in zip(sc.stations, sc.half_widths)]
+    return measured, scanned, ratios
+
+
 def measured_share(drawing_file: Path, prior: Path, one_sided: bool) -> tuple[int, int]:
     settings = replace(SETTINGS, scan=replace(SETTINGS.scan, one_sided=one_sided))
     run = run_align(drawing_file, prior, weights=settings)
@@ -153,6 +192,11 @@ def main() -> None:
         print(f"  {key:16s} {ok:3d}/{len(rows):<3d} ({100 * ok / len(rows):3.0f} %)  {np.median(ratios):.2f}x")
     ok, ratios = sum(r[0] for r in every), [x for r in every for x in r[1]]
     print(f"  {'all':16s} {ok:3d}/{len(every):<3d} ({100 * ok / len(every):3.0f} %)  {np.median(ratios):.2f}x")
+    measured, scanned, ratios = sample_truth()
+    r = np.array(ratios)
+    print(f"\nThe bundled sample (synthetic line art, true radii known): {measured}/{scanned} limb-frames measured; "
+          f"at {100 * np.mean(np.abs(r - 1) <= 0.15):.0f} % of the measured ends within 15 % of the true half-width, "
+          f"{np.median(r):.2f}x it (median; 10th-90th percentile {np.percentile(r, 10):.2f}-{np.percentile(r, 90):.2f}x)")
 
 
 if __name__ == "__main__":
