@@ -160,7 +160,10 @@ def test_a_signal_during_the_write_cleans_up_and_exits_with_one_line(sample_dir,
     out = tmp_path / "scene"
     cmd = [sys.executable, "-m", "celproxy.cli", "synth", str(sample_dir / "truth_walk_12_01.bvh"), "--size", "900", "700",
            "-o", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # SIGINT at its default in the child: a shell starts a background job with SIGINT ignored, and a
+    # process that inherits that keeps ignoring it (Python then installs no KeyboardInterrupt handler)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not any((p / "frames").exists() for p in tmp_path.glob(".scene.*")):
         time.sleep(0.02)
