@@ -12,8 +12,7 @@ from click.testing import CliRunner
 from celproxy.cli import main
 from celproxy.commands.align import prior_at_height, run_align
 from celproxy.commands.solve import run_solve
-from celproxy.core.markers import figure_chain
-from celproxy.core.units import CHAIN_OF_STATURE
+from celproxy.core.markers import figure_height
 from celproxy.errors import InputError
 from celproxy.io.mocap import read_clip
 from celproxy.io.truth_json import read_truth
@@ -22,7 +21,7 @@ from celproxy.io.truth_json import read_truth
 @pytest.fixture(scope="module")
 def truth_height(sample_dir) -> float:
     clip = read_clip(sample_dir / "truth_walk_12_01.bvh")
-    return figure_chain(clip.markers(), clip.profile.markers) / CHAIN_OF_STATURE
+    return figure_height(clip.markers(), clip.profile.markers)
 
 
 def _depth_error(alignment_or_proxy_points, camera, truth, names):

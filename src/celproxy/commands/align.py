@@ -14,9 +14,8 @@ import numpy as np
 
 from ..config import INPUT_LIMITS, SETTINGS, Settings
 from ..core.drawing import DrawnSequence, with_derived_markers
-from ..core.markers import figure_chain
+from ..core.markers import figure_height
 from ..core.motion import Motion
-from ..core.units import CHAIN_OF_STATURE
 from ..core.view import facing_yaw, relative_azimuth, world_azimuth
 from ..errors import InputError
 from ..io.camera_json import read_camera
@@ -99,7 +98,7 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
                      f"{actor:.2f} m)")
     elif camera_path is None:
         try:
-            actor = figure_chain(markers, clip.profile.markers) / CHAIN_OF_STATURE
+            actor = figure_height(markers, clip.profile.markers)
             size_note = (f"the camera is estimated: every depth assumes the drawn character is the prior's actor's "
                          f"size, about {actor:.2f} m tall (give --height to set the character's)")
         except InputError:  # a rig without legs or a head: no size to state (--height would say so)
@@ -126,13 +125,12 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
 def prior_at_height(motion: Motion, markers: np.ndarray, names: tuple[str, ...],
                     height: float) -> tuple[Motion, float, float]:
     """The prior clip performed by a figure ``height`` metres tall: (the scaled motion, the factor, its
-    actor's height in metres). Heights come from the ankle–pelvis–head chain
-    (:func:`~celproxy.core.markers.figure_chain`, :data:`~celproxy.core.units.CHAIN_OF_STATURE` × the
-    height); markers (N, M, 3) the clip's, ``names`` their markers."""
+    actor's height in metres, :func:`~celproxy.core.markers.figure_height`); markers (N, M, 3) the
+    clip's, ``names`` their markers."""
     lo, hi = INPUT_LIMITS.height_range
     if not (np.isfinite(height) and lo <= height <= hi):
         raise InputError(f"--height must be a standing height of {lo:g} to {hi:g} m, got {height!r}", field="height")
-    actor = figure_chain(markers, names) / CHAIN_OF_STATURE
+    actor = figure_height(markers, names)
     factor = height / actor
     return motion.scaled(factor), factor, actor
 

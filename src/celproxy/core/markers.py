@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from .units import CHAIN_OF_STATURE
 
 __all__ = [
     "MARKERS",
@@ -35,6 +36,7 @@ __all__ = [
     "LOWER_BODY",
     "FOOT_MARKERS",
     "figure_chain",
+    "figure_height",
     "Limb",
     "MarkerProfile",
     "PROFILES",
@@ -434,3 +436,9 @@ def figure_chain(markers: np.ndarray, names: tuple[str, ...]) -> float:
     legs = 0.5 * (length("l_hip", "l_knee", "l_ankle") + length("r_hip", "r_knee", "r_ankle"))
     trunk = length("pelvis", "neck", "head") if "neck" in names else length("pelvis", "head")
     return legs + trunk
+
+
+def figure_height(markers: np.ndarray, names: tuple[str, ...]) -> float:
+    """The figure's standing height, metres: :func:`figure_chain` over
+    :data:`celproxy.core.units.CHAIN_OF_STATURE` (an adult's proportion)."""
+    return figure_chain(markers, names) / CHAIN_OF_STATURE

@@ -57,7 +57,7 @@ def cell(args) -> dict:
     data_dir, truth, view, prior_path, mode = args
     from threadpoolctl import threadpool_limits
 
-    from ..core.markers import figure_chain
+    from ..core.markers import figure_height
     from ..io.mocap import read_clip
     from ..pipeline import align_prior, solve_proxy
 
@@ -71,7 +71,7 @@ def cell(args) -> dict:
         markers = p.markers()
         if mode == "height":  # as celproxy.commands.align.prior_at_height does for --height
             t = read_clip(Path(data_dir) / "mocap" / truth)
-            markers = markers * (figure_chain(t.markers(), t.profile.markers) / figure_chain(markers, p.profile.markers))
+            markers = markers * (figure_height(t.markers(), t.profile.markers) / figure_height(markers, p.profile.markers))
         with threadpool_limits(1):
             t0 = time.perf_counter()
             al = align_prior(d, markers, p.profile.markers, p.motion.fps, **kw)

@@ -453,7 +453,7 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
     contour = np.zeros((2, k), bool)  # (end, station): measured between the stroke at the axis and the next
     widths = np.full((2, 2, k), np.nan)  # (side, end, station): the outline strokes' widths (line art)
     if stroke is not None:
-        sd = _sample(stroke[0], xy, stroke[1])
+        sd = e if stroke[0] is field else _sample(stroke[0], xy, stroke[1])  # without a mask: the same field
         dist, widths = _stroke_centres(dist, sd, r, settings.min_side, settings.stroke_of_inner,
                                        settings.stroke_min_cap)
         at_axis = (np.isfinite(dist) & (dist < settings.min_side)).any(axis=0)  # (end, station)
@@ -534,13 +534,15 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
         return LimbScan(limb.name, None, None,
                         f"{limb.name}: too thin ({np.min(half):.1f} px half-width < {thin:.1f} px; "
                         "a stick figure?)", stations, sides=partial, outline=outline)
-    return _measured(limb.name, a, d, n, values, stations, one_sided, outline)
+    return _measured(limb.name, a, d, values, stations, one_sided, outline)
 
 
-def _measured(name: str, a: np.ndarray, d: np.ndarray, n: np.ndarray, values: np.ndarray,
+def _measured(name: str, a: np.ndarray, d: np.ndarray, values: np.ndarray,
               stations: tuple[float, float], one_sided: bool, outline: float | None = None) -> LimbScan:
-    """The scan of a limb from A along d (its unit normal n) whose sides' edges are ``values`` (2 sides,
-    2 ends) pixels from the axis at the ``stations``."""
+    """The scan of a limb from A along d = B − A whose sides' edges are ``values`` (2 sides, 2 ends)
+    pixels from the axis at the ``stations``."""
+    u = d / float(np.hypot(*d))
+    n = np.array([u[1], -u[0]])  # left of A→B as displayed, as in _scan_one
     t_a, t_b = stations
     c_a, c_b = a + t_a * d, a + t_b * d
     quad = np.array([
@@ -598,7 +600,7 @@ def scan_limbs(
     field, outside = _edge_field(img, m, style, settings)
     side = float(max(h, w))
     graded = style == "filled" and m is None  # paint against paper, not a mask's yes or no
-    stroke = _edge_field(img, None, "line", settings) if style == "line" else None
+    stroke = None if style != "line" else (field, outside) if m is None else _edge_field(img, None, "line", settings)
     out = [_scan_one(lb, a, b, field, outside, side, settings, style == "filled", graded, stroke) for lb, a, b in todo]
     if m is not None and style == "line" and any(s.quad is None for s in out):
         # line art with a mask: a limb the outline scan cannot measure (a stroke inside it, a limb drawn
@@ -614,12 +616,9 @@ def scan_limbs(
             on_mask = _scan_one(lb, a, b, field, outside, side, settings, True)
             keep = np.zeros(2, bool) if s.sides is None else np.isfinite(s.sides).all(axis=0)  # (end,)
             if on_mask.quad is not None and keep.any() and on_mask.stations == s.stations:
-                d = b - a
-                u = d / float(np.hypot(*d))
                 inset = 0.5 * s.outline if s.outline is not None else 0.0
                 values = np.where(keep[None], s.sides, on_mask.sides - inset)
                 if np.all(values.mean(axis=0) > 0):
-                    on_mask = _measured(lb.name, a, d, np.array([u[1], -u[0]]), values, s.stations,
-                                        on_mask.one_sided, s.outline)
+                    on_mask = _measured(lb.name, a, b - a, values, s.stations, on_mask.one_sided, s.outline)
             out[i] = on_mask
     return out
