@@ -112,8 +112,12 @@ class RegistrationWeights:
     floor_band: float = 0.045
     #: hard bounds of the prior's size change (a child to a giant): beyond them the fit runs away
     scale_bounds: tuple[float, float] = (0.5, 2.0)
-    #: the mirrored prior is kept only when its reprojection RMS is below (1 − this) × the captured one's
-    mirror_margin: float = 0.1
+    #: the mirrored prior is kept only when its reprojection RMS is below (1 − this) × the captured one's.
+    #: A performance done with the other hand puts a whole limb off: a dab, a wave, an arabesque drawn
+    #: mirrored, their clips as captured for prior, reproject at 0.00–0.09× mirrored. A symmetric motion's
+    #: two labellings differ by pose mismatch alone: down to 0.70× in the prior × truth matrix, 0.85× on
+    #: two walks at views it does not use (each labelling started from its own timing)
+    mirror_margin: float = 0.35
     #: rounds of re-timing under the registration, then registering again (METHOD.md step 3)
     timing_rounds: int = 2
     #: clip seconds on each side of the current timing searched when re-timing under the registration

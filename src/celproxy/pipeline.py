@@ -215,7 +215,9 @@ def align_prior(
         cam = camera
         # both labellings registered; the one that fits the drawing is kept (the view search's 2D
         # match alone cannot tell a walk seen from its left from the mirrored walk seen from its right)
-        fit = fit_under_camera(drawn, cam, captured, names, times, prior_fps, drawing.fps,
+        starts = times if search is None or search.per_labelling is None else {
+            m: w.prior_times for m, (_, w) in search.per_labelling.items()}
+        fit = fit_under_camera(drawn, cam, captured, names, starts, prior_fps, drawing.fps,
                                weights=registration_weights, labellings=(mirrored, not mirrored),
                                warp_settings=warp_settings)
         registration, times = fit.registration, fit.times

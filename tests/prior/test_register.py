@@ -237,6 +237,28 @@ def test_a_mirrored_drawing_gets_a_mirrored_prior_and_a_skeleton_true_to_its_sid
 
 
 @pytest.mark.skipif(not MOCAP.exists(), reason="shared motion capture not found")
+def test_each_labelling_starts_from_its_own_timing():
+    """A walk and its mirror match half a stride apart. Started from the mirrored labelling's timing (the
+    view search's best), the labelling as captured stayed in the wrong phase: another subject's walk at
+    45° then reprojected at 21.7 px and 0.33 m of depth error, and the mirrored prior was chosen. From
+    its own timing it fits (10.7 px, 0.11 m) and is kept."""
+    truth, prior = read_clip(MOCAP / "cmu-cc/cmu_06_01_walk.bvh"), read_clip(MOCAP / "cmu-cc/cmu_07_03_walk.bvh")
+    scene = _scene(truth, view=45.0)
+    d = scene.drawing
+    names = tuple(m for m in d.markers if m in prior.profile.markers)
+    P = prior.markers()[:, [prior.profile.markers.index(m) for m in names]]
+    from celproxy.prior.view import search_view
+    sv = search_view(d.points[:, [d.markers.index(m) for m in names]], d.fps, P, prior.motion.fps, names)
+    assert set(sv.per_labelling) == {False, True}
+    best, warp = sv.per_labelling[sv.best.mirrored]
+    assert best == sv.best and np.array_equal(warp.prior_times, sv.warp.prior_times)
+    al = align_prior(d, prior.markers(), prior.profile.markers, prior.motion.fps, camera=scene.camera)
+    cols = [d.markers.index(m) for m in al.markers]
+    err = np.abs(scene.camera.frames(d.n_frames).depth(al.prior_points) - scene.depth[:, cols]).mean()
+    assert not al.mirrored and al.registration.rms_px < 15.0 and err < 0.15, (al.registration.rms_px, err, al.notes)
+
+
+@pytest.mark.skipif(not MOCAP.exists(), reason="shared motion capture not found")
 @pytest.mark.parametrize("truth_path, prior_path", [
     ("cmu-cc/cmu_07_03_walk.bvh", "cmu-cgspeed/cmu_131_03_mj_start_hop_stop.bvh"),
     ("cmu-cc/cmu_07_03_walk.bvh", "cmu-cgspeed/cmu_01_01_forward_jumps.bvh"),

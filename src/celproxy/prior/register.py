@@ -554,7 +554,9 @@ def fit_under_camera(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
     search: re-timing costs one batched projection.
 
     drawn (F, M, 2) px; prior (N, M, 3) m, the clip in ``names`` columns (as captured); times (F,) clip
-    frames, a first timing (the view search's warp). The prior's feet are first brought to the floor
+    frames, a first timing (the view search's warp), or {mirrored: (F,)}, a first timing per labelling (a
+    walk and its mirror match half a stride apart: started from the other labelling's timing, a fit stays
+    in the wrong phase). The prior's feet are first brought to the floor
     (:func:`floor_shift`); the drawn feet planted on the floor anchor the depth (:func:`floor_anchors`).
     """
     results = []
@@ -572,7 +574,7 @@ def fit_under_camera(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
             anchors = floor_anchors(drawn, camera, feet, h, drawn_fps, weights.anchor_speed)
             return register_prior(drawn, camera, Pt, weights=weights, start=start, floor=floor, anchors=anchors)
 
-        t = np.asarray(times, float)
+        t = np.asarray(times[mirrored] if isinstance(times, dict) else times, float)
         reg = register_at(t)
         for _ in range(weights.timing_rounds):
             t = retime(drawn, camera, P, reg, t, prior_fps, drawn_fps, reach_s=weights.timing_reach_s,

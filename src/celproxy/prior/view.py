@@ -49,10 +49,16 @@ class ViewCandidate:
 
 @dataclass(frozen=True, eq=False)
 class ViewEstimate:
+    """The view search's result: the best view and its time warp, a close runner-up (or None), the
+    number of views evaluated, and the best view and warp of each labelling searched (``per_labelling``:
+    {mirrored: (ViewCandidate, TimeWarp)}; a walk and its mirror match half a stride apart, so each
+    labelling has its own timing)."""
+
     best: ViewCandidate
     runner_up: ViewCandidate | None
     warp: TimeWarp
     evaluated: int
+    per_labelling: dict[bool, tuple[ViewCandidate, TimeWarp]] | None = None
 
 
 def mirror_permutation(names: tuple[str, ...]) -> np.ndarray:
@@ -139,4 +145,8 @@ def search_view(
     runner = min(rivals, key=lambda c: c.cost) if rivals else None
     if runner is not None and runner.cost > CLOSE_FACTOR * best.cost:
         runner = None
-    return ViewEstimate(best, runner, warps[(best.azimuth, best.elevation, best.mirrored)], len(cands))
+    per = {}
+    for mir in mirrors:
+        c = min((c for c in cands if c.mirrored == mir), key=lambda c: c.cost)
+        per[mir] = (c, warps[(c.azimuth, c.elevation, mir)])
+    return ViewEstimate(best, runner, warps[(best.azimuth, best.elevation, best.mirrored)], len(cands), per)
