@@ -189,26 +189,46 @@ def align_prior(
         warp = time_warp(drawn, drawing.fps, prior @ view_rotation(*view)[:2].T, prior_fps, band=band,
                          settings=warp_settings)
     captured = prior
-    if camera is None and mirrored:
-        prior = reflect_prior(captured, names)
-
     registration = estimate = None
     times = warp.prior_times
     if camera is None:
-        def fit(t, weights=camera_weights):
-            return estimate_camera(drawn, sample_prior(prior, t), drawing.image_size, view, focal=focal, weights=weights)
+        def estimate_for(P, view, warp):
+            """The cameras estimated for the prior P (as captured or mirrored) from the view search's view
+            and timing: estimate; re-time under the perspective cameras; refine the timing with the camera;
+            estimate again. Returns (estimate, warp, times, notes)."""
+            def fit(t, weights=camera_weights):
+                return estimate_camera(drawn, sample_prior(P, t), drawing.image_size, view, focal=focal, weights=weights)
 
-        # estimate; re-time under the perspective cameras; refine the timing with the camera; estimate again
-        estimate = fit(times)
-        persp = perspective_prior(prior, estimate.camera, times)
-        if np.isfinite(persp[:, warp.columns]).all():
-            warp = time_warp(drawn, drawing.fps, persp, prior_fps, band=band, columns=warp.columns,
-                             settings=warp_settings)
-        else:  # clip frames far from the drawn stretch fall behind the drawn frames' cameras
-            notes.append("re-timing under the estimated cameras skipped: part of the clip projects behind them")
-        per_frame = replace(camera_weights, window=0)
-        times = refine_times(warp.prior_times, lambda t: fit(t, per_frame).per_frame_px, len(prior))
-        estimate = fit(times)
+            said = []
+            est = fit(warp.prior_times)
+            persp = perspective_prior(P, est.camera, warp.prior_times)
+            if np.isfinite(persp[:, warp.columns]).all():
+                warp = time_warp(drawn, drawing.fps, persp, prior_fps, band=band, columns=warp.columns,
+                                 settings=warp_settings)
+            else:  # clip frames far from the drawn stretch fall behind the drawn frames' cameras
+                said.append("re-timing under the estimated cameras skipped: part of the clip projects behind them")
+            per_frame = replace(camera_weights, window=0)
+            t = refine_times(warp.prior_times, lambda t: fit(t, per_frame).per_frame_px, len(P))
+            return fit(t), warp, t, said
+
+        # both labellings kept to the end, each from its own view and timing, and chosen by the final cost
+        # (the captured one unless the mirrored fits clearly better, as under a known camera)
+        candidates = [(mirrored, view, warp)]
+        if search is not None and search.per_labelling and (not mirrored) in search.per_labelling:
+            c, w = search.per_labelling[not mirrored]
+            candidates.append((not mirrored, (c.azimuth, c.elevation), w))
+        fits = []
+        for lab, v, w in candidates:
+            P = reflect_prior(captured, names) if lab else captured
+            fits.append((lab, v, P) + estimate_for(P, v, w))
+        margin = registration_weights.mirror_margin
+        k = int(np.argmin([f[3].rms_px * (1.0 if f[0] else 1.0 - margin) for f in fits]))
+        mirrored, view, prior, estimate, warp, times, said = fits[k]
+        notes += said
+        if len(fits) > 1:
+            other = fits[1 - k][3].rms_px
+            notes.append(f"labelling {'mirrored' if mirrored else 'as captured'} chosen by the camera fit: "
+                         f"{estimate.rms_px:.1f} px against {other:.1f} px {'as captured' if mirrored else 'mirrored'}")
         cam = estimate.camera
         points = sample_prior(prior, times)
     else:
