@@ -69,9 +69,11 @@ def cell(args) -> dict:
         p = read_clip(Path(data_dir) / "mocap" / prior_path)
         kw = {"camera": scene.camera} if mode == "known" else {"focal": float(scene.camera.K[0, 0, 0])}
         markers = p.markers()
+        t = read_clip(Path(data_dir) / "mocap" / truth)
+        out["truth_height"] = figure_height(t.markers(), t.profile.markers)
+        out["prior_height"] = figure_height(markers, p.profile.markers)
         if mode == "height":  # as celproxy.commands.align.prior_at_height does for --height
-            t = read_clip(Path(data_dir) / "mocap" / truth)
-            markers = markers * (figure_height(t.markers(), t.profile.markers) / figure_height(markers, p.profile.markers))
+            markers = markers * (out["truth_height"] / out["prior_height"])
         with threadpool_limits(1):
             t0 = time.perf_counter()
             al = align_prior(d, markers, p.profile.markers, p.motion.fps, **kw)

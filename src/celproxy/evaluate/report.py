@@ -739,6 +739,31 @@ def _effort_section(effort: dict | None, summary: dict) -> list[str]:
     return L
 
 
+def _sizes_text(rows: list[dict]) -> str:
+    """Why an estimated camera's depths follow the prior's actor: each rig folder's heights and the
+    cross-folder ratios, from the matrix's own rows."""
+    ok = [r for r in rows if "prior_height" in r]
+    if not ok:
+        return ""
+    group = lambda path: path.split("/")[0]  # noqa: E731
+    hs = {}
+    for r in ok:
+        hs.setdefault(group(r["prior"]), set()).add(round(r["prior_height"], 2))
+        hs.setdefault(group(r["truth"]), set()).add(round(r["truth_height"], 2))
+    sizes = ", ".join(f"{g} {min(v):.2f}–{max(v):.2f} m" for g, v in sorted(hs.items()))
+    far = [r["prior_height"] / r["truth_height"] - 1 for r in ok if r["prior_height"] > r["truth_height"] * 1.1]
+    near = [1 - r["prior_height"] / r["truth_height"] for r in ok if r["prior_height"] < r["truth_height"] / 1.1]
+    parts = [f"The prior keeps its actor's size here, and through the given focal length that size sets the depth. "
+             f"The standing heights (`celproxy.core.markers.figure_chain` / 0.85): {sizes}."]
+    if far:
+        text = f"A prior over 10 % taller than the truth is placed {min(far):.0%}–{max(far):.0%} too far"
+        if near:
+            text += f", one over 10 % shorter {min(near):.0%}–{max(near):.0%} too near"
+        parts.append(text + ": up to a metre at 4.5 m, however well it fits.")
+    parts.append("Every such fit says so in a note, and `--height` removes it.")
+    return " ".join(parts)
+
+
 def _matrix_section(S: Settings, matrix: dict | None, summary: dict) -> list[str]:
     """7. The prior × truth matrix (issue 13): depth error per truth, view and prior, known and estimated camera."""
     from .matrix import matrix_lines, summarize
@@ -760,12 +785,7 @@ def _matrix_section(S: Settings, matrix: dict | None, summary: dict) -> list[str
         title = {"height": "estimated, the character's height given (`--height`)"}.get(mode, mode)
         L += [f"### Camera {title}", ""]
         if mode == "estimated":
-            L += ["The prior keeps its actor's size here, and through the given focal length that size sets the "
-                  "depth: the cmu-cc clips share one retargeted rig 1.83–1.87 m tall, the cmu-cgspeed subjects are "
-                  "1.42–1.49 m (`celproxy.core.markers.figure_chain` / 0.85), so a cmu-cc prior on a cmu-cgspeed "
-                  "truth is placed 23–32 % too far (and the other way round 19–24 % too near): about a metre at "
-                  "4.5 m, however well it fits. Every such fit says so in a note, and `--height` removes it.",
-                  ""]
+            L += [_sizes_text(rows), ""]
         if mode == "height":
             L += ["The same fits with the prior first scaled to the truth's height, as `--height` does: what is "
                   "left is the fit's own error.", ""]
@@ -779,8 +799,8 @@ def _matrix_section(S: Settings, matrix: dict | None, summary: dict) -> list[str
         verdict.append(f"Cells above {limit} m: {sum(1 for r in rows if 'error' not in r and r['depth'] > limit)}. "
                        f"Walks by another subject: at most {s['walks_max']:.3f} m (issue 13 asks 0.10 m with the "
                        f"camera known). The jumps, the hop and the shuffle: at most {s['jumpy_max']:.3f} m (0.30 m "
-                       f"asked). The mirrored prior was chosen in {s['mirrored']} cells; the truth is never "
-                       f"mirrored, but a walk mirrored is the same walk half a stride on. Time warps that "
+                       f"asked). The mirrored prior was chosen in {s['mirrored']} cells (the truth is never "
+                       f"mirrored; issue 13 asks none with the camera known). Time warps that "
                        f"collapsed (more than 1 s of drawing onto less than a third of it): {s['collapsed']}. "
                        f"Fit time: median {s['seconds_median']:.1f} s per cell.")
         if s["wrist_gap_max"] is not None:
