@@ -112,8 +112,9 @@ class RegistrationWeights:
     floor_band: float = 0.045
     #: hard bounds of the prior's size change (a child to a giant): beyond them the fit runs away
     scale_bounds: tuple[float, float] = (0.5, 2.0)
-    #: the mirrored prior is kept only when its reprojection RMS is below (1 − this) × the captured one's
-    #: (registered under a known camera, or with the cameras estimated: both labellings fitted to the end).
+    #: under a known camera the mirrored prior is kept only when its reprojection RMS is below (1 − this) ×
+    #: the captured one's; with the cameras estimated (both labellings fitted to the end) the labelling
+    #: other than the view search's is kept only when it is below (1 − this) × the search's.
     #: A performance done with the other hand puts a whole limb off: a dab, a wave, an arabesque drawn
     #: mirrored, their clips as captured for prior, reproject at 0.00–0.09× mirrored. A symmetric motion's
     #: two labellings differ by pose mismatch alone: down to 0.70× in the prior × truth matrix, 0.85× on

@@ -211,8 +211,12 @@ def align_prior(
             t = refine_times(warp.prior_times, lambda t: fit(t, per_frame).per_frame_px, len(P))
             return fit(t), warp, t, said
 
-        # both labellings kept to the end, each from its own view and timing, and chosen by the final cost
-        # (the captured one unless the mirrored fits clearly better, as under a known camera)
+        # both labellings kept to the end, each from its own view and timing, and chosen by the final cost:
+        # the view search's labelling unless the other reprojects clearly better (by the margin used under
+        # a known camera). Without a floor or a known camera a symmetric motion's two labellings reproject
+        # alike (Watercolor-Man: 15.6 px as captured, 15.7 px mirrored), and the search's match over every
+        # view is then the better evidence (there the mirrored one agrees with the artist's layers in 100 %
+        # of the frames, the captured one in 89 %)
         candidates = [(mirrored, view, warp)]
         if search is not None and search.per_labelling and (not mirrored) in search.per_labelling:
             c, w = search.per_labelling[not mirrored]
@@ -222,7 +226,7 @@ def align_prior(
             P = reflect_prior(captured, names) if lab else captured
             fits.append((lab, v, P) + estimate_for(P, v, w))
         margin = registration_weights.mirror_margin
-        k = int(np.argmin([f[3].rms_px * (1.0 if f[0] else 1.0 - margin) for f in fits]))
+        k = int(np.argmin([f[3].rms_px * (1.0 - margin if i == 0 else 1.0) for i, f in enumerate(fits)]))
         mirrored, view, prior, estimate, warp, times, said = fits[k]
         notes += said
         if len(fits) > 1:

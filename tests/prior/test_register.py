@@ -239,8 +239,8 @@ def test_a_mirrored_drawing_gets_a_mirrored_prior_and_a_skeleton_true_to_its_sid
 
 @pytest.mark.parametrize("reflected", [False, True])
 def test_the_estimated_camera_keeps_both_labellings_to_the_end(sample_clips, reflected):
-    """With the cameras estimated, both labellings are fitted and the final cost chooses (the captured
-    one unless the mirrored fits clearly better); the note gives the margin."""
+    """With the cameras estimated, both labellings are fitted and the final cost chooses (the view
+    search's unless the other fits clearly better); the note gives both costs."""
     prior, _ = sample_clips
     X = reflect_prior(prior.markers(), prior.profile.markers) if reflected else prior.markers()
     scene = _scene(prior, markers=X, view=60.0)
@@ -249,8 +249,8 @@ def test_the_estimated_camera_keeps_both_labellings_to_the_end(sample_clips, ref
     assert al.mirrored == reflected, al.notes
     note = [n for n in al.notes if "chosen by the camera fit" in n]
     assert len(note) == 1, al.notes
-    px = [float(x) for x in re.findall(r"([0-9.]+) px", note[0])]
-    assert px[0] < 0.65 * px[1] if reflected else px[0] < px[1] / 0.65, note
+    chosen, other = (float(x) for x in re.findall(r"([0-9.]+) px", note[0]))
+    assert chosen < other / 0.65, note
 
 
 @pytest.mark.skipif(not MOCAP.exists(), reason="shared motion capture not found")
