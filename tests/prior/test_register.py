@@ -21,7 +21,7 @@ from celproxy.pipeline import align_prior, solve_proxy
 from celproxy.prior import register as reg_mod
 from celproxy.prior.register import floor_shift
 from celproxy.prior.timewarp import sample_prior, time_warp, warp_path
-from celproxy.prior.view import reflect_prior
+from celproxy.prior.view import reflect_prior, search_view
 from celproxy.synth import SynthOptions, make_scene
 
 
@@ -264,7 +264,6 @@ def test_each_labelling_starts_from_its_own_timing():
     d = scene.drawing
     names = tuple(m for m in d.markers if m in prior.profile.markers)
     P = prior.markers()[:, [prior.profile.markers.index(m) for m in names]]
-    from celproxy.prior.view import search_view
     sv = search_view(d.points[:, [d.markers.index(m) for m in names]], d.fps, P, prior.motion.fps, names)
     assert set(sv.per_labelling) == {False, True}
     best, warp = sv.per_labelling[sv.best.mirrored]
