@@ -218,7 +218,7 @@ def align_prior(
         # view is then the better evidence (there the mirrored one agrees with the artist's layers in 100 %
         # of the frames, the captured one in 89 %)
         candidates = [(mirrored, view, warp)]
-        if search is not None and search.per_labelling and (not mirrored) in search.per_labelling:
+        if search is not None and (not mirrored) in search.per_labelling:
             c, w = search.per_labelling[not mirrored]
             candidates.append((not mirrored, (c.azimuth, c.elevation), w))
         fits = []
@@ -239,7 +239,7 @@ def align_prior(
         cam = camera
         # both labellings registered; the one that fits the drawing is kept (the view search's 2D
         # match alone cannot tell a walk seen from its left from the mirrored walk seen from its right)
-        starts = times if search is None or search.per_labelling is None else {
+        starts = times if search is None else {
             m: w.prior_times for m, (_, w) in search.per_labelling.items()}
         fit = fit_under_camera(drawn, cam, captured, names, starts, prior_fps, drawing.fps,
                                weights=registration_weights, labellings=(mirrored, not mirrored),

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -146,8 +146,6 @@ class Motion:
         """The same motion performed by a figure ``factor`` times the size: every length (the rest offsets,
         the root's path, any animated translations) times ``factor``, the rotations kept; its joints'
         positions are this motion's times ``factor``."""
-        from dataclasses import replace
-
         jt = None if self.joint_translations is None else self.joint_translations * factor
         out = Motion(self.fps, replace(self.skeleton, offsets=self.skeleton.offsets * factor),
                      self.root_translation * factor, self.rotations, jt)

@@ -41,13 +41,14 @@ def subject(path: str) -> str:
     return name.split("_")[1] if name.startswith("cmu_") else name
 
 
-def draw_truth(data_dir: str, truth: str, view: float):
+def draw_truth(data_dir: str, truth: str, view: float, clip=None):
     """The synthetic drawing of one matrix cell: the clip ``truth`` (relative to ``data_dir/mocap``) drawn
-    from azimuth ``view``, as :mod:`celproxy.synth` does (a :class:`~celproxy.synth.SynthScene`)."""
+    from azimuth ``view``, as :mod:`celproxy.synth` does (a :class:`~celproxy.synth.SynthScene`);
+    ``clip``: that clip already read (not read again)."""
     from ..io.mocap import read_clip
     from ..synth import SynthOptions, make_scene
 
-    clip = read_clip(Path(data_dir) / "mocap" / truth)
+    clip = read_clip(Path(data_dir) / "mocap" / truth) if clip is None else clip
     opts = SynthOptions(azimuth=view, elevation=5.0, fps=24.0, duration=2.0, image_size=(640, 480), tracking=True)
     return make_scene(clip.markers(), clip.profile.markers, clip.motion.fps, opts)[0]
 
@@ -63,13 +64,13 @@ def cell(args) -> dict:
 
     out = {"truth": truth, "view": view, "prior": prior_path, "mode": mode}
     try:
-        scene = draw_truth(data_dir, truth, view)
+        t = read_clip(Path(data_dir) / "mocap" / truth)
+        scene = draw_truth(data_dir, truth, view, clip=t)
         d = scene.drawing
         F = d.n_frames
         p = read_clip(Path(data_dir) / "mocap" / prior_path)
         kw = {"camera": scene.camera} if mode == "known" else {"focal": float(scene.camera.K[0, 0, 0])}
         markers = p.markers()
-        t = read_clip(Path(data_dir) / "mocap" / truth)
         out["truth_height"] = figure_height(t.markers(), t.profile.markers)
         out["prior_height"] = figure_height(markers, p.profile.markers)
         if mode == "height":  # as celproxy.commands.align.prior_at_height does for --height

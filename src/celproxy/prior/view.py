@@ -58,7 +58,7 @@ class ViewEstimate:
     runner_up: ViewCandidate | None
     warp: TimeWarp
     evaluated: int
-    per_labelling: dict[bool, tuple[ViewCandidate, TimeWarp]] | None = None
+    per_labelling: dict[bool, tuple[ViewCandidate, TimeWarp]]
 
 
 def mirror_permutation(names: tuple[str, ...]) -> np.ndarray:
