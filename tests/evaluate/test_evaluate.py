@@ -108,7 +108,9 @@ def test_breakdown_rule():
 def test_tree_peak_counts_a_child_process_beside_this_one():
     """The speed benchmark's memory of this process and its children together: a child that holds
     200 MB for a moment raises the sampled peak by about that much against a child that holds nothing
-    (so neither this process's own size nor a fork's shared pages count twice)."""
+    (so neither this process's own size nor a fork's shared pages count twice). The median of three
+    pairs: this process's own share of pages it shares with others changes when one of them ends (a
+    pair once read −218 MB in a full clean-clone run, which passed twice before and after on the same code)."""
     import subprocess
     import sys
 
@@ -123,5 +125,5 @@ def test_tree_peak_counts_a_child_process_beside_this_one():
             subprocess.run([sys.executable, "-c", code], check=True)
         return tree.peak_mb
 
-    extra = peak(200) - peak(0)
+    extra = float(np.median([peak(200) - peak(0) for _ in range(3)]))
     assert 150 < extra < 260, extra
