@@ -242,6 +242,10 @@ class ScanSettings:
     #: Filled figures: a station whose axis point is off the figure measures the strip of figure nearest
     #: it within this fraction of the limb's length (a marker beside a limb drawn as one thick stroke).
     off_figure_of_length: float = 0.1
+    #: A segmentation mask's edge moves in to the drawing's own edge (the outline's middle, the paint's
+    #: end) found within this many pixels inside it (AnimatedDrawings' masks lie 2-3.5 px beyond the
+    #: figure, measured on char1-char4: ``_within_mask`` in the scan).
+    mask_margin: float = 6.0
     #: At least this fraction of the stations of each side and end must find an edge.
     min_valid_fraction: float = 0.8
     #: The stations of one side and end disagree (an overlap) when their interquartile range exceeds

@@ -135,6 +135,41 @@ def test_filled_with_mask_and_rgba_float_gray_inputs():
         assert v.half_widths == pytest.approx((12, 8), rel=0.10)
 
 
+def _dilated_mask(left, right, grow):
+    """A segmentation mask drawn ``grow`` px wide of a limb (as AnimatedDrawings' are, 2-3.5 px)."""
+    return filled(lambda t: left(t) + grow, lambda t: right(t) + grow, colour=(0, 0, 0))[..., 0] < 128
+
+
+def test_a_mask_drawn_wide_of_the_figure_is_moved_in_to_its_edge():
+    """A mask 3 px wide of a painted limb: the edges move in to where the paint ends; with no room to
+    look inside the mask (mask_margin 0) they stay on the mask, 3 px out."""
+    img = filled(_step(12, 8), _step(12, 8))
+    mask = _dilated_mask(_step(12, 8), _step(12, 8), 3.0)
+    (s,) = scan_limbs(img, POINTS, mask=mask, style="filled", limbs=FOREARM)
+    assert s.half_widths == pytest.approx((12, 8), abs=0.5)
+    (wide,) = scan_limbs(img, POINTS, mask=mask, style="filled", limbs=FOREARM,
+                         settings=ScanSettings(mask_margin=0.0))
+    assert wide.half_widths == pytest.approx((15, 11), abs=0.5)
+
+
+def test_line_art_measured_on_a_wide_mask_keeps_the_outline_middle():
+    """Line art whose outline scan fails (a crease drawn along the limb's middle, on its axis) is
+    measured on its mask, 4 px wide of the outline: each edge moves in to the outline stroke's middle
+    (the limb's contour), not the mask's edge nor the stroke's outer side."""
+    h = 1.5  # the outline stroke is 3 px wide, centred on the contour
+    outer = _limb_outline(A, B, lambda t: _step(14, 10)(t) + h, lambda t: _step(14, 10)(t) + h)
+    inner = _limb_outline(A, B, lambda t: _step(14, 10)(t) - h, lambda t: _step(14, 10)(t) - h)
+    crease = _limb_outline(A, B, lambda t: 1.0, lambda t: 1.0)
+    img = _render([(outer, (20, 20, 20)), (inner, (250, 250, 250)), (crease, (20, 20, 20))])
+    mask = _dilated_mask(_step(14 + h, 10 + h), _step(14 + h, 10 + h), 4.0)
+    (alone,) = scan_limbs(img, POINTS, style="line", limbs=FOREARM)
+    assert alone.quad is None  # the crease on the axis: the outline scan cannot measure it
+    (s,) = scan_limbs(img, POINTS, mask=mask, style="line", limbs=FOREARM)
+    assert s.half_widths == pytest.approx((14, 10), abs=0.75)
+    (wide,) = scan_limbs(img, POINTS, mask=mask, style="line", limbs=FOREARM, settings=ScanSettings(mask_margin=0.0))
+    assert wide.half_widths == pytest.approx((14 + h + 4, 10 + h + 4), abs=0.75)
+
+
 @pytest.mark.parametrize("width", [1, 2])
 @pytest.mark.parametrize("style", ["auto", "line", "filled"])
 def test_stick_figure_warns(width, style):

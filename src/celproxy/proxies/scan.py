@@ -334,6 +334,51 @@ def _half_maximum(dist: np.ndarray, e: np.ndarray, r: np.ndarray, tol: float, fr
     return out
 
 
+def _within_mask(dist: np.ndarray, mask_e: np.ndarray, e: np.ndarray, r: np.ndarray, line: bool, margin: float,
+                 min_side: float, min_cap: float, max_of_inner: float) -> np.ndarray:
+    """A segmentation mask's edges moved in to the drawing's own edge where it lies just inside them:
+    masks are drawn a little wide of the figure (AnimatedDrawings' lie 2-3.5 px beyond its last
+    non-background pixel, measured on char1-char4), and an edge a mask puts on the outline's outer side
+    (line art) or past the paint (a filled figure) widens every limb by that much. Where the last
+    figure sample before a ray's mask edge lies within ``margin`` pixels of it, the edge becomes: line
+    art, the middle of that outline stroke (as :func:`_stroke_centres` puts it, a stroke at most
+    max(``min_cap``, ``max_of_inner`` × its inner distance) wide, with the limb's light interior inside
+    it on the mask and at least ``min_side`` and the stroke's width deep; a limb drawn as one line, a
+    stroke with paper inside it (a stick figure's line beside its axis), a thin interior (a line's light
+    core, the mask's margin beside a line along the axis) or a dark region keeps the mask's edge); a
+    filled figure, where its paint
+    ends (the first background pixel; the caller moves it inside the halo). Elsewhere (no figure pixel
+    near the mask's edge: a pale limb, a mask drawn wider still) the
+    mask's edge stays. dist (...) the mask's edge distances (NaN: none), mask_e (..., R) the mask's field
+    along the rays (≥ 0 off the mask), e (..., R) the image's (line art: ≥ 0 dark; filled: ≥ 0
+    background), r (R,) their distances."""
+    out = dist.copy()
+    flat_d, flat_e, flat_m = out.reshape(-1), e.reshape(-1, e.shape[-1]), mask_e.reshape(-1, mask_e.shape[-1])
+    step = r[1] - r[0] if len(r) > 1 else 1.0
+    for i in np.flatnonzero(np.isfinite(flat_d)):
+        k = int(np.searchsorted(r, flat_d[i]))  # samples before k lie inside the mask
+        lo = int(np.searchsorted(r, flat_d[i] - margin))
+        figure = flat_e[i, lo:k] >= 0 if line else flat_e[i, lo:k] < 0
+        hit = np.flatnonzero(figure)
+        if not len(hit):
+            continue
+        j = lo + int(hit[-1])  # the last figure sample inside the mask's edge
+        if line:
+            j0 = j
+            while j0 > 0 and flat_e[i, j0 - 1] >= 0:
+                j0 -= 1
+            # the limb's light interior inside the stroke, on the mask (not paper beside a stick
+            # figure's line) and at least as wide as the stroke (not a line's light core, nor the mask's
+            # margin beside a line along the axis), and a stroke, not a dark region
+            w = r[j] - r[j0]
+            if r[j0] >= max(min_side, w) and flat_m[i, j0 - 1] < 0 and w <= max(min_cap, max_of_inner * r[j0]):
+                flat_d[i] = 0.5 * (r[j0] + r[j])
+        else:
+            c0, c1 = flat_e[i, j], flat_e[i, min(j + 1, flat_e.shape[1] - 1)]
+            flat_d[i] = r[j] + (c0 / (c0 - c1) if c1 > c0 else 1.0) * step
+    return out
+
+
 def _stroke_centres(dist: np.ndarray, s: np.ndarray, r: np.ndarray, min_side: float, max_of_inner: float,
                     min_cap: float) -> tuple[np.ndarray, np.ndarray]:
     """Line art: each ray's edge moved from the outline's inner side (its first dark sample) to the middle
@@ -424,10 +469,15 @@ def _on_one_contour(sd: np.ndarray, e: np.ndarray, r: np.ndarray, min_side: floa
 
 def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outside: float,
               image_side: float, settings: ScanSettings, filled: bool = False, graded: bool = False,
-              stroke: tuple[np.ndarray, float] | None = None) -> LimbScan:
+              stroke: tuple[np.ndarray, float] | None = None,
+              in_mask: tuple[str, np.ndarray, float] | None = None) -> LimbScan:
     """One limb's scan. stroke: line art's darkness field (≥ 0 dark, no mask) and its value outside the
     image, to put the edges at the outline strokes' middles (:func:`_stroke_centres`) and to measure a
-    limb whose marker lies on one of its outlines (:func:`_on_one_contour`)."""
+    limb whose marker lies on one of its outlines (:func:`_on_one_contour`). in_mask: scanning a mask
+    (``field`` its edge field), the drawing's style (``"line"`` or ``"filled"``), the image's own field
+    in that style (line art's darkness, a filled figure's paint: :func:`_edge_field` without the mask)
+    and its value outside the image, to move each mask edge in to the drawing's edge just inside it
+    (:func:`_within_mask`)."""
     d = b - a
     length = float(np.hypot(*d))
     if length < settings.min_length:
@@ -448,6 +498,14 @@ def _scan_one(limb: Limb, a: np.ndarray, b: np.ndarray, field: np.ndarray, outsi
           + sides[:, None, None, None, None] * r[None, None, None, :, None] * n)
     e = _sample(field, xy, outside)
     dist = _first_edge(e.reshape(-1, len(r)), r, run).reshape(2, 2, k)  # (side, end, station)
+    if in_mask is not None:
+        ie = _sample(in_mask[1], xy, in_mask[2])
+        moved = _within_mask(dist, e, ie, r, in_mask[0] == "line", settings.mask_margin, settings.min_side,
+                             settings.stroke_min_cap, settings.stroke_of_inner)
+        if in_mask[0] == "filled":  # paint against paper there: inside its faint halo, as without a mask
+            moved = np.where(moved != dist, _half_maximum(moved, ie, r, settings.background_tolerance,
+                                                          settings.paint_edge_fraction), moved)
+        dist = moved
     if graded:
         dist = _half_maximum(dist, e, r, settings.background_tolerance, settings.paint_edge_fraction)
     contour = np.zeros((2, k), bool)  # (end, station): measured between the stroke at the axis and the next
@@ -601,23 +659,24 @@ def scan_limbs(
     side = float(max(h, w))
     graded = style == "filled" and m is None  # paint against paper, not a mask's yes or no
     stroke = None if style != "line" else (field, outside) if m is None else _edge_field(img, None, "line", settings)
-    out = [_scan_one(lb, a, b, field, outside, side, settings, style == "filled", graded, stroke) for lb, a, b in todo]
+    # a filled figure's mask: its edges moved in to where the paint ends just inside them
+    in_mask = ("filled",) + _edge_field(img, None, "filled", settings) if m is not None and style == "filled" else None
+    out = [_scan_one(lb, a, b, field, outside, side, settings, style == "filled", graded, stroke, in_mask)
+           for lb, a, b in todo]
     if m is not None and style == "line" and any(s.quad is None for s in out):
         # line art with a mask: a limb the outline scan cannot measure (a stroke inside it, a limb drawn
-        # as one line) is measured on the mask, the figure's silhouette: the outline's outer side. An end
-        # the outline scan did measure on both sides keeps the outline's edges (finer than a mask, which
-        # segmentations often draw a little wide), and the other end's edges move in by half the
-        # outline's width measured there, to the outline's middle too (a stick figure's line, with no
-        # end measured, stays as the mask has it).
+        # as one line) is measured on the mask, the figure's silhouette, its edges moved in to the
+        # middle of the outline stroke just inside them (a stick figure's line, drawn as one stroke,
+        # stays as the mask has it). An end the outline scan did measure on both sides keeps the
+        # outline's edges (found along the whole ray, not only near the mask's edge).
         field, outside = _edge_field(img, m, "filled", settings)
         for i, (s, (lb, a, b)) in enumerate(zip(out, todo)):
             if s.quad is not None:
                 continue
-            on_mask = _scan_one(lb, a, b, field, outside, side, settings, True)
+            on_mask = _scan_one(lb, a, b, field, outside, side, settings, True, in_mask=("line",) + stroke)
             keep = np.zeros(2, bool) if s.sides is None else np.isfinite(s.sides).all(axis=0)  # (end,)
             if on_mask.quad is not None and keep.any() and on_mask.stations == s.stations:
-                inset = 0.5 * s.outline if s.outline is not None else 0.0
-                values = np.where(keep[None], s.sides, on_mask.sides - inset)
+                values = np.where(keep[None], s.sides, on_mask.sides)
                 if np.all(values.mean(axis=0) > 0):
                     on_mask = _measured(lb.name, a, b - a, values, s.stations, on_mask.one_sided, s.outline)
             out[i] = on_mask
