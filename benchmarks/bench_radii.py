@@ -8,16 +8,16 @@ Each drawing is imported as a user would (Watercolor-Man in the artist's order a
 AnimatedDrawings char1-char4), solved with levels points and volumes against CMU 07_03 (a walk) with the
 camera estimated, and its volumes' radius sources counted.
 
-Then the limb scan's half-widths beside widths measured by hand on Watercolor-Man (HAND below) and on
-char1-char4 (HAND_CHARACTERS; measured after the scan's settings were chosen on Watercolor-Man): the share
-within 15 % of the hand value, and the scan's median ratio to it. Last, the bundled sample, synthetic line art
+Then the limb scan's half-widths beside widths measured by hand on Watercolor-Man and on char1-char4, by
+two measurers (celproxy.evaluate.widths: the second blind to the scan and to the first): the share of
+limb-frames within 15 % of each, how often the two agree with each other, and the scan against their mean
+where they agree. Last, the bundled sample, synthetic line art
 whose radii are known: the share measured and the scan's ratio to the truth.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import tempfile
 from dataclasses import replace
 from pathlib import Path
@@ -33,90 +33,6 @@ DRAWINGS = [("Watercolor-Man (artist's order)", "charactergan", "drawn/character
             ("Watercolor-Man (file order)", "charactergan", "drawn/charactergan/Watercolor-Man", {"order": "file"})] + [
     (f"AnimatedDrawings char{i}", "animated-drawings", f"drawn/animated-drawings/characters/char{i}", {}) for i in range(1, 5)]
 PRIOR = "mocap/cmu-cc/cmu_07_03_walk.bvh"
-
-# Hand measurements (2026-12-15), Watercolor-Man as keyframed in keypoints.csv. For each limb A→B, the image
-# sampled along the normal through t = 0.275 and t = 0.725 of the segment (the scan's mean station positions
-# near A and near B), ±50 px at 4× nearest-pixel zoom, 6 px tall, with a tick every pixel's 5 px; the edges read
-# by eye where the paint visibly ends (its faint halo left out); the full width halved, pixels. None: not
-# measurable there (the arm over the shirt, the marker line beside the limb, the other leg merged with it).
-N = None
-HAND = {
-    ("0010.jpg", "l_upper_arm"): (N, 8.0), ("0010.jpg", "l_forearm"): (7.5, N), ("0010.jpg", "r_upper_arm"): (N, 6.5),
-    ("0010.jpg", "r_forearm"): (6.0, N), ("0010.jpg", "l_thigh"): (N, 12.0), ("0010.jpg", "l_shin"): (10.5, 4.5),
-    ("0010.jpg", "r_thigh"): (10.5, 10.5), ("0010.jpg", "r_shin"): (9.5, 5.0),
-    ("0030.jpg", "l_upper_arm"): (N, 6.0), ("0030.jpg", "l_forearm"): (5.5, N), ("0030.jpg", "r_forearm"): (7.5, N),
-    ("0030.jpg", "l_thigh"): (N, 13.5), ("0030.jpg", "l_shin"): (11.0, 4.5), ("0030.jpg", "r_thigh"): (10.5, 10.5),
-    ("0030.jpg", "r_shin"): (7.5, 4.5),
-    ("0040.jpg", "l_upper_arm"): (7.0, 6.0), ("0040.jpg", "r_forearm"): (5.0, N), ("0040.jpg", "l_thigh"): (N, 11.0),
-    ("0040.jpg", "l_shin"): (10.0, 4.0), ("0040.jpg", "r_thigh"): (N, 12.0), ("0040.jpg", "r_shin"): (10.0, 4.0),
-    ("0050.jpg", "l_thigh"): (N, 10.0), ("0050.jpg", "l_shin"): (9.5, 4.0), ("0050.jpg", "r_thigh"): (8.5, 9.0),
-    ("0050.jpg", "r_shin"): (9.0, 4.5),
-    ("0070.jpg", "l_thigh"): (9.5, 10.0), ("0070.jpg", "l_shin"): (12.5, 4.0), ("0070.jpg", "r_thigh"): (9.5, 10.0),
-    ("0070.jpg", "r_shin"): (N, 4.0),
-    ("0090.jpg", "l_upper_arm"): (N, 7.0), ("0090.jpg", "l_thigh"): (11.5, 14.0), ("0090.jpg", "l_shin"): (13.0, 9.5),
-    ("0090.jpg", "r_thigh"): (12.0, 14.0), ("0090.jpg", "r_shin"): (10.0, 4.5),
-}
-# Hand measurements (2026-12-16), AnimatedDrawings char1-char4 (one drawing each, its char_cfg.yaml joints), read
-# the same way on strips across each limb at t = 0.275 and 0.725 (±75 px, ±160 px for the torso; 3-4x zoom, a
-# tick every 5 px), the full width halved. Line art (char1, char2, char4): from the middle of the outline stroke
-# on one side to its middle on the other (char1's marker stroke is about 15 px wide). Filled (char3): where the
-# figure ends, paint or its pencil outline. None: the station lies along a stroke (a shoulder line, a fist, a
-# foot), the limb is drawn as one line, or it is hidden (char2's thighs under the skirt).
-HAND_CHARACTERS = {
-    ("char1", "torso"): (121.5, N), ("char1", "l_upper_arm"): (38.2, 42.5), ("char1", "l_forearm"): (36.8, N),
-    ("char1", "r_upper_arm"): (36.8, 37.8), ("char1", "r_forearm"): (38.5, N), ("char1", "l_thigh"): (48.8, 51.8),
-    ("char1", "l_shin"): (41.0, N), ("char1", "r_thigh"): (42.0, 52.5), ("char1", "r_shin"): (50.0, N),
-    ("char2", "torso"): (33.5, 9.0), ("char2", "l_upper_arm"): (6.0, 4.0), ("char2", "l_forearm"): (2.5, N),
-    ("char2", "r_upper_arm"): (7.0, 5.8), ("char2", "l_shin"): (5.8, N), ("char2", "r_shin"): (3.5, 4.0),
-    ("char3", "torso"): (122.5, 96.5), ("char3", "l_upper_arm"): (14.5, 17.5), ("char3", "l_forearm"): (13.5, 11.0),
-    ("char3", "r_upper_arm"): (16.5, 18.0), ("char3", "r_forearm"): (20.5, 22.0), ("char3", "l_thigh"): (16.0, 16.5),
-    ("char3", "l_shin"): (18.0, 16.0), ("char3", "r_thigh"): (15.0, 17.0), ("char3", "r_shin"): (18.0, N),
-    ("char4", "torso"): (28.5, N),
-}
-#: keypoints.csv's joint names -> celproxy's markers
-CG_NAMES = {"Head": "head"} | {f"{side}-{part}": p + m for side, p in (("Left", "l_"), ("Right", "r_"))
-                               for part, m in (("Shoulder", "shoulder"), ("Elbow", "elbow"), ("Hand", "wrist"),
-                                               ("Hip", "hip"), ("Knee", "knee"), ("Foot", "ankle"))}
-
-
-def _agreement(scans: dict, hand: dict, key) -> list[tuple[bool, list[float]]]:
-    """Per hand-measured limb of one drawing: (within 15 % of the hand width at every measured end, the
-    ratios scan / hand there); a limb the scan refuses counts as outside."""
-    out = []
-    for k, widths in hand.items():
-        if k[0] != key:
-            continue
-        s = scans.get(k[1])
-        hw = None if s is None else s.half_widths
-        pairs = [] if hw is None else [(w, h) for w, h in zip(hw, widths) if h is not None]
-        out.append((bool(pairs) and all(abs(w - h) <= 0.15 * h for w, h in pairs), [w / h for w, h in pairs]))
-    return out
-
-
-def hand_comparison(data: Path) -> dict[str, list[tuple[bool, list[float]]]]:
-    """{drawing: [(within 15 %, ratios)] per hand-measured limb-frame}: the scan as the pipeline runs it
-    (with the segmentation mask where the drawing has one)."""
-    import numpy as np
-
-    from celproxy.io.images import read_frame_images
-    from celproxy.proxies.scan import scan_limbs
-
-    folder = data / "drawn" / "charactergan" / "Watercolor-Man"
-    with open(folder / "keypoints.csv", newline="") as fh:
-        rows = list(csv.reader(fh))
-    out: dict[str, list] = {"Watercolor-Man": []}
-    for frame in sorted({f for f, _ in HAND}):
-        pts = {CG_NAMES[r[0]]: (float(r[1]), float(r[2])) for r in rows if r[3] == frame and r[0] in CG_NAMES}
-        (image,) = read_frame_images([folder / frame])
-        out["Watercolor-Man"] += _agreement({s.limb: s for s in scan_limbs(image, pts)}, HAND, frame)
-    for key in sorted({c for c, _ in HAND_CHARACTERS}):
-        seq = IMPORTERS["animated-drawings"](data / "drawn" / "animated-drawings" / "characters" / key).sequence
-        (image,), (mask,) = read_frame_images(seq.images), read_frame_images(seq.segmentations)
-        pts = {m: seq.points[0, j] for j, m in enumerate(seq.markers) if np.isfinite(seq.points[0, j]).all()}
-        scans = {s.limb: s for s in scan_limbs(image, pts, mask=(mask[..., 0] if mask.ndim == 3 else mask) > 0)}
-        out[key] = _agreement(scans, HAND_CHARACTERS, key)
-    return out
-
 
 def sample_truth() -> tuple[int, int, list[float]]:
     """The bundled sample (synthetic line art of CMU 12_01, whose limbs are drawn at known radii, outline
@@ -183,15 +99,18 @@ def main() -> None:
                   f"{old[0]:4d}/{old[1]:<4d} {100 * old[0] / old[1]:4.0f}%")
     import numpy as np
 
-    print("\nThe scan beside the widths measured by hand: limb-frames within 15 % at every measured end, and the "
-          "scan's half-width over the hand's (median over the ends)")
-    every = []
-    for key, rows in hand_comparison(args.data).items():
-        every += rows
-        ok, ratios = sum(r[0] for r in rows), [x for r in rows for x in r[1]]
-        print(f"  {key:16s} {ok:3d}/{len(rows):<3d} ({100 * ok / len(rows):3.0f} %)  {np.median(ratios):.2f}x")
-    ok, ratios = sum(r[0] for r in every), [x for r in every for x in r[1]]
-    print(f"  {'all':16s} {ok:3d}/{len(every):<3d} ({100 * ok / len(every):3.0f} %)  {np.median(ratios):.2f}x")
+    from celproxy.evaluate.widths import hand_agreement, scan_hand_limbs
+
+    agreement = hand_agreement(scan_hand_limbs(args.data))
+    print("\nThe scan beside the widths measured by hand: limb-frames within 15 % at every measured end")
+    for m, (ok, n) in agreement.by_measurer.items():
+        per = ", ".join(f"{k} {a}/{b}" for k, (a, b) in agreement.drawings[m].items())
+        print(f"  measurer {m}: {ok:3d}/{n:<3d} ({100 * ok / n:3.0f} %)   {per}")
+    ok, n = agreement.measurers
+    print(f"  the two measurers within 15 % of each other: {ok}/{n} ends ({100 * ok / n:.0f} %)")
+    (e_ok, e_n), (l_ok, l_n) = agreement.consensus_ends, agreement.consensus_limbs
+    print(f"  where they agree, the scan within 15 % of their mean: {e_ok}/{e_n} ends ({100 * e_ok / e_n:.0f} %), "
+          f"{l_ok}/{l_n} limb-frames ({100 * l_ok / l_n:.0f} %); scan/hand {agreement.ratio:.2f}x (median)")
     measured, scanned, ratios = sample_truth()
     r = np.array(ratios)
     print(f"\nThe bundled sample (synthetic line art, true radii known): {measured}/{scanned} limb-frames measured; "

@@ -311,7 +311,7 @@ WATERCOLOR_HAND = {
     ("0020.jpg", "l_upper_arm"): (6.5, 7.8),  # the forward arm, clear of the torso
 }
 #: to the middle of the outline (a marker stroke about 15 px wide), read on strips across the limb at the
-#: stations' mean positions (benchmarks/bench_radii.py, HAND_CHARACTERS)
+#: stations' mean positions (celproxy.evaluate.widths.HAND_1, measurer 1)
 CHAR1_HAND = {
     "l_upper_arm": (38.2, 42.5),
     "r_upper_arm": (36.8, 37.8),
