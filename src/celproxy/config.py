@@ -309,6 +309,11 @@ class SkeletonWeights:
     #: the joint angles solved again this many times
     branch_frames: int = 512
     branch_rounds: int = 2
+    #: the joint angles' turn at a branching marker joint and the aim of each child's first own joint (a
+    #: clavicle, a hip joint; celproxy.proxies.skeleton.markers_to_motion) alternate this many times: the
+    #: turn is a compromise among the children that moves the joints aimed from (a CC rig's chest, 20°
+    #: shrugs: 18 mm from the markers after one round, 9, 4.9, 2.6 mm after 2, 3, 4; 0.9 mm after 6)
+    branch_aim_rounds: int = 4
     #: the quantile, over the frames, of a limb's level-1 length taken for its bone: a painted limb's
     #: drawn length varies from frame to frame; a bone longer than it is drawn can turn in depth to
     #: match it, one shorter cannot

@@ -540,7 +540,7 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
         base = _in_proportions(base, prior_profile, joint_names,
                                {key: v / scale for key, v in drawn_lengths.lengths.items()}, lengths)
         base = fit_branch_offsets(base, prior_profile, joint_names, solved_prior_world, weights)
-        motion = markers_to_motion(base, prior_profile, joint_names, solved_prior_world)
+        motion = markers_to_motion(base, prior_profile, joint_names, solved_prior_world, weights.branch_aim_rounds)
         # the root's path: per frame the translation that best carries the joints onto the solved
         # markers, the planted feet weighted as in the solve (the joint angles leave a small gap)
         fk = motion.markers(marker_joints)
@@ -550,7 +550,7 @@ def solve_skeleton(alignment: PriorAlignment, prior_motion: Motion, prior_profil
         motion = replace(motion, root_translation=motion.root_translation + shift).with_positions(pos + shift[:, None])
     else:
         solved = solve_skeleton_markers(alignment.modified_pose, X_prior, alignment.view, names, lengths, sub, weights)
-        motion = markers_to_motion(base, prior_profile, joint_names, solved)
+        motion = markers_to_motion(base, prior_profile, joint_names, solved, weights.branch_aim_rounds)
         if reg is not None:
             solved = scale * (solved - centre) @ R.T + centre + offsets[:, None]
     if reg is not None:

@@ -321,3 +321,40 @@ def test_branch_offsets_follow_a_drawing_with_other_hips_and_shoulders(clip_name
     print(f"max gap: joint angles alone {plain.max() * 100:.1f} cm, branch offsets fitted {fitted.max() * 100:.2f} cm")
     assert plain.max() > 0.02
     assert fitted.max() < 0.2 * plain.max() and fitted.max() < 0.005
+
+
+@pytest.mark.parametrize("clip_name", ["cmu-cgspeed/cmu_12_01_walk.bvh", "cmu-cc/cmu_07_12_brisk_walk.bvh"])
+def test_joint_angles_follow_a_shrug_and_a_hip_sway_the_prior_does_not_make(clip_name, monkeypatch):
+    """Markers of the prior's own rig whose clavicles shrug and whose hip joints sway frame by frame (up
+    to 20°), which the base motion does not: the turn at the chest (Kabsch over neck and shoulders) or
+    the pelvis cannot follow each child alone, so the first joint of each child's own path is aimed too,
+    alternating with that turn; every marker is then reproduced to a few millimetres (on the cgspeed
+    rig, clavicles and hip joints; on the cc rig, its clavicles, the neck's first joint aimed beside)."""
+    from scipy.spatial.transform import Rotation
+
+    import celproxy.proxies.skeleton as skeleton_module
+    from celproxy.core.motion import Motion
+    from celproxy.proxies.skeleton import _branch_bones, markers_to_motion
+
+    clip = read_clip(MOCAP / clip_name)
+    motion, prof = clip.motion.slice(0, 90), clip.profile
+    names = prof.markers
+    joint_of = {prof.joint_of(m): k for k, m in enumerate(names)}
+    limbs = {joint_of[prof.joint_of(m)] for m in ("l_shoulder", "r_shoulder", "l_hip", "r_hip")}
+    firsts = sorted({u for _, c, u in _branch_bones(motion.skeleton.parents, joint_of) if u != c and joint_of[c] in limbs})
+    assert len(firsts) >= 2  # the clavicles, and the hip joints where the rig has them
+    rot = motion.rotations.copy()
+    phase = np.linspace(0, 2 * np.pi, motion.n_frames)
+    for k, u in enumerate(firsts):
+        turn = Rotation.from_rotvec(np.radians(20) * np.stack([np.sin(phase + k), np.cos(2 * phase + k),
+                                                               0.5 * np.sin(3 * phase)], -1) / 1.5).as_matrix()
+        rot[:, u] = rot[:, u] @ turn
+    X = Motion(motion.fps, motion.skeleton, motion.root_translation, rot, motion.joint_translations).markers(prof)
+    fk = markers_to_motion(motion, prof, names, X).markers(prof)
+    gap = np.linalg.norm(fk - X, axis=-1)
+    monkeypatch.setattr(skeleton_module, "_branch_bones", lambda *a: [])  # the turns at the branching joints alone
+    plain = np.linalg.norm(markers_to_motion(motion, prof, names, X).markers(prof) - X, axis=-1)
+    print(f"aimed joints {[motion.skeleton.names[u] for u in firsts]}: max gap {gap.max() * 1000:.1f} mm; "
+          f"without aiming {plain.max() * 1000:.1f} mm")
+    assert plain.max() > 0.02
+    assert gap.max() < 0.005

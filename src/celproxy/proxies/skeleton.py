@@ -210,21 +210,28 @@ def _align(v: np.ndarray, u: np.ndarray) -> np.ndarray:
     return nearest_rotation(np.swapaxes(H, -1, -2))  # Kabsch: V diag(1, 1, ±1) Uᵀ for H = U S Vᵀ
 
 
-def markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, ...], markers: np.ndarray) -> Motion:
+def markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, ...], markers: np.ndarray,
+                      rounds: int = SKELETON_WEIGHTS.branch_aim_rounds) -> Motion:
     """Joint rotations on the prior's hierarchy that carry its joints onto the solved markers.
 
     Parameters
     ----------
     base : the prior at the drawn frames (:func:`sample_motion`): it gives the root's path, the twist
-        about each bone and every joint without a marker
+        about each bone and every joint without a marker (but one: below)
     profile : which joint carries each marker; names : (M,) the columns of ``markers``
     markers : (F, M, 3) float, metres, in the prior's world
 
-    Each frame's rotations are its own: computed in blocks of frames (celproxy.core.blocks).
+    Each marker joint, root outwards, turns so the directions to its next marker joints match (least
+    rotation for one, Kabsch for several); below a branching one (a pelvis with its hips and spine, a
+    chest with its shoulders and neck), the first joint on each child's own path (a hip joint, a
+    clavicle) also turns, to aim that child at its marker, alternating ``rounds`` times with the
+    branching joint's turn. Each frame's rotations are its own: computed in blocks of frames
+    (celproxy.core.blocks).
     """
     F, J = base.rotations.shape[:2]
     rot, pos = base.rotations.copy(), np.empty((F, J, 3))
-    map_blocks(lambda f: _markers_to_motion(base.slice(f.start, f.stop), profile, names, markers[f], rot[f], pos[f]), F)
+    map_blocks(lambda f: _markers_to_motion(base.slice(f.start, f.stop), profile, names, markers[f], rot[f], pos[f],
+                                            rounds), F)
     # the pass computed the joints' world positions on the way: kept as the motion's (the same sums; a
     # second pass would cost as much again)
     return Motion(base.fps, base.skeleton, base.root_translation, rot, base.joint_translations).with_positions(pos)
@@ -284,7 +291,7 @@ def fit_branch_offsets(base: Motion, profile: ResolvedProfile, names: tuple[str,
     for _ in range(max(1, weights.branch_rounds)):
         sub = Motion(base.fps, Skeleton(skel.names, skel.parents, offsets.copy(), skel.end_sites), base.root_translation[idx],
                      base.rotations[idx], None if jt is None else jt[idx])
-        m = markers_to_motion(sub, profile, names, X)
+        m = markers_to_motion(sub, profile, names, X, weights.branch_aim_rounds)
         pos, ori = forward_kinematics(m.skeleton, m.root_translation, m.rotations, m.joint_translations)
         for j, c, u in todo:
             p = int(skel.parents[u])
@@ -297,7 +304,7 @@ def fit_branch_offsets(base: Motion, profile: ResolvedProfile, names: tuple[str,
 
 
 def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, ...], markers: np.ndarray,
-                       rot: np.ndarray, pos: np.ndarray) -> None:
+                       rot: np.ndarray, pos: np.ndarray, rounds: int = 1) -> None:
     """:func:`markers_to_motion` of one block of frames, written into rot (F, J, 3, 3) (holding the
     base's rotations on entry), and the joints' world positions pos (F, J, 3) under them."""
     skel = base.skeleton
@@ -320,6 +327,25 @@ def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str,
             G = G @ rot[:, k]
         return v[..., 0]
 
+    def above(j: int, a: int, O: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(F, 3) joint a minus joint j, and (F, 3, 3) the world orientation of a's parent, j oriented O."""
+        path = [a]
+        while skel.parents[path[-1]] != j:
+            path.append(int(skel.parents[path[-1]]))
+        v, G = np.zeros((F, 3, 1)), O
+        for k in reversed(path):
+            v = v + G @ offset(k)
+            if k != a:
+                G = G @ rot[:, k]
+        return v[..., 0], G
+
+    # below a branching marker joint b, the first joint u on each child c's path that is c's alone (a
+    # clavicle, a hip joint) is turned to aim the chain at c where the markers put it from b (u ≠ c):
+    # the turn at b (Kabsch over its children) is a compromise between them, and the rig's clavicle
+    # turns are the prior's, not the drawing's (measured on the prior x truth matrix: the skeleton's
+    # shoulders up to 18 cm from the solved ones, its left wrist up to 20 cm from level 1's; aimed,
+    # within 2-7 cm). Relative to b, as the Kabsch is: the root's path is fitted afterwards.
+    aim = {u: (j, c) for j, c, u in _branch_bones(skel.parents, joint_of) if u != c}
     # One pass root outwards (forward kinematics with each marker joint turned as it is reached): a
     # joint's parents are final when it is, so its turn sees the same chain as a fresh forward
     # kinematics would (a pass per joint instead would cost J passes).
@@ -329,12 +355,24 @@ def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str,
         p = int(skel.parents[j])
         G = eye if p < 0 else ori[:, p]
         pos[:, j] = base.root_translation if p < 0 else pos[:, p] + (G @ offset(j))[..., 0]
+        if j in aim:  # c where the markers put it from the branching joint b: X_c − X_b + P_b
+            b, c = aim[j]
+            want = markers[:, joint_of[c]] - markers[:, joint_of[b]] + pos[:, b] - pos[:, j]
+            Q = _align(below(j, c, G @ rot[:, j])[:, None], want[:, None])
+            rot[:, j] = np.swapaxes(G, -1, -2) @ Q @ G @ rot[:, j]
         kids = nxt.get(j, [])
         if kids:
-            v = np.stack([below(j, c, G @ rot[:, j]) for c in kids], axis=1)
             u = np.stack([markers[:, joint_of[c]] - markers[:, joint_of[j]] for c in kids], axis=1)
-            Q = _align(v, u)  # world-frame turn at joint j
-            rot[:, j] = np.swapaxes(G, -1, -2) @ Q @ G @ rot[:, j]
+            local = [(a, c) for a, (b, c) in aim.items() if b == j]
+            for _ in range(max(1, rounds) if local else 1):
+                v = np.stack([below(j, c, G @ rot[:, j]) for c in kids], axis=1)
+                Q = _align(v, u)  # world-frame turn at joint j
+                rot[:, j] = np.swapaxes(G, -1, -2) @ Q @ G @ rot[:, j]
+                for a, c in local:  # each child aimed from where j's turn puts the joint a
+                    d, Ga = above(j, a, G @ rot[:, j])
+                    want = markers[:, joint_of[c]] - markers[:, joint_of[j]] - d
+                    Qa = _align(below(a, c, Ga @ rot[:, a])[:, None], want[:, None])
+                    rot[:, a] = np.swapaxes(Ga, -1, -2) @ Qa @ Ga @ rot[:, a]
         ori[:, j] = G @ rot[:, j]
 
 
