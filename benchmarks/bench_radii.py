@@ -72,7 +72,9 @@ def sample_truth() -> tuple[int, int, list[float]]:
     return measured, scanned, ratios
 
 
-def measured_share(drawing_file: Path, prior: Path, one_sided: bool) -> tuple[int, int]:
+def measured_share(drawing_file: Path, prior: Path, one_sided: bool) -> tuple[int, int, int]:
+    """(limb-frames measured: scanned or from a box, limb-frames, limb-frames measured at one end and
+    borrowed at the other)."""
     settings = replace(SETTINGS, scan=replace(SETTINGS.scan, one_sided=one_sided))
     run = run_align(drawing_file, prior, weights=settings)
     seq = run.drawing
@@ -80,7 +82,7 @@ def measured_share(drawing_file: Path, prior: Path, one_sided: bool) -> tuple[in
     masks = [None if m is None else (m[..., 0] if m.ndim == 3 else m) > 0 for m in read_frame_images(seq.segmentations)]
     res = solve_proxy(seq, run.alignment, levels=("points", "volumes"), images=images, masks=masks, settings=settings)
     src = [s for v in res.proxy.volumes for s in v.source]
-    return sum(s in ("scan", "box") for s in src), len(src)
+    return sum(s in ("scan", "box") for s in src), len(src), src.count("borrowed")
 
 
 def main() -> None:
@@ -96,7 +98,8 @@ def main() -> None:
             new = measured_share(path, args.data / PRIOR, True)
             old = measured_share(path, args.data / PRIOR, False)
             print(f"{title:36s} {new[0]:4d}/{new[1]:<4d} {100 * new[0] / new[1]:4.0f}%  "
-                  f"{old[0]:4d}/{old[1]:<4d} {100 * old[0] / old[1]:4.0f}%")
+                  f"{old[0]:4d}/{old[1]:<4d} {100 * old[0] / old[1]:4.0f}%"
+                  + (f"   (one-sided scan: {new[2]} more measured at one end, the other borrowed)" if new[2] else ""))
     import numpy as np
 
     from celproxy.evaluate.widths import hand_agreement, scan_hand_limbs

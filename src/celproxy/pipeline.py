@@ -39,7 +39,7 @@ from .prior.view import ViewEstimate, reflect_prior, search_view
 from .proxies.drawn_skeleton import confirm_contacts, drawing_bone_lengths, foot_contacts, solve_markers_on_rays
 from .proxies.model import Proxy
 from .proxies.points import solve_attachment_points
-from .proxies.scan import scan_limbs
+from .proxies.scan import one_end, scan_limbs
 from .proxies.skeleton import (
     SkeletonResult,
     bone_lengths,
@@ -633,11 +633,20 @@ def _limb_quads(drawing, names, images, masks, warnings,
                 if res.one_sided:
                     one_sided[res.limb] = one_sided.get(res.limb, 0) + 1
             else:
+                lb = next(limb for limb in LIMBS if limb.name == res.limb)
+                half = one_end(res, pts[lb.start], pts[lb.end])
+                if half is not None:  # used where no frame of the limb is measured at both ends (solve_volumes)
+                    out[res.limb][0][i] = half.quad
+                    out[res.limb][1][i] = "borrowed"
                 frames, _ = failures.get(res.limb, ([], ""))
                 reason = (res.warning or "no edge found").removeprefix(f"{res.limb}: ")
                 failures[res.limb] = (frames + [i], reason)
     for limb, (frames, reason) in failures.items():
         warnings.append(f"{limb}: limb-width scan failed in {len(frames)} frame(s) ({reason})")
+        borrowed = out[limb][1].count("borrowed")
+        if borrowed and not {"box", "scan"} & set(out[limb][1]):
+            warnings.append(f"{limb}: measured at one end only in {borrowed} frame(s); the other end's radius is "
+                            "borrowed from it")
     for limb, n in one_sided.items():
         warnings.append(f"{limb}: width measured on one side in {n} frame(s) (the other side lies against more "
                         "paint; taken as symmetric)")

@@ -12,7 +12,7 @@ from PIL import Image, ImageDraw
 
 from celproxy.core.markers import Limb
 from celproxy.errors import InputError
-from celproxy.proxies.scan import SCAN_SETTINGS, LimbScan, ScanSettings, drawing_style, scan_limbs
+from celproxy.proxies.scan import SCAN_SETTINGS, LimbScan, ScanSettings, drawing_style, one_end, scan_limbs
 
 WATERCOLOR = DRAWN / "charactergan" / "Watercolor-Man"
 CHARACTERS = DRAWN / "animated-drawings" / "characters"
@@ -232,6 +232,27 @@ def test_no_edge_within_cap_and_overlap():
     img = _render([(_limb_outline(A, B, _step(12, 8), _step(12, 8)), (190, 70, 60)), (torso, (60, 90, 200))])
     (s,) = scan_limbs(img, POINTS, limbs=FOREARM, style="filled")
     assert s.quad is None and s.warning is not None
+
+
+
+def test_one_end_measured_lends_its_width_to_the_other():
+    """A filled limb with another part (a torso) beside its A end: the scan fails there but measures the
+    B end on both sides; one_end makes a quadrilateral at B's width at both ends (each side at its own
+    distance). A limb measured in full, or at neither end, lends nothing."""
+    a, d, n = _frame(A, B)
+    torso = np.array([a - 2 * n, a + 0.3 * d - 2 * n, a + 0.3 * d - 60 * n, a - 60 * n])
+    img = _render([(_limb_outline(A, B, _step(12, 8), _step(12, 8)), (190, 70, 60)), (torso, (60, 90, 200))])
+    (s,) = scan_limbs(img, POINTS, limbs=FOREARM, style="filled")
+    assert s.quad is None
+    half = one_end(s, A, B)
+    assert half is not None and half.stations == s.stations
+    assert half.half_widths == pytest.approx((8, 8), abs=0.5)
+    np.testing.assert_allclose(half.sides[:, 0], half.sides[:, 1])
+    (whole,) = scan_limbs(filled(_step(12, 8), _step(12, 8)), POINTS, limbs=FOREARM)
+    assert whole.quad is not None and one_end(whole, A, B) is None
+    blank = np.full((240, 320, 3), 255, np.uint8)
+    (none,) = scan_limbs(blank, POINTS, limbs=FOREARM, style="filled")
+    assert none.quad is None and one_end(none, A, B) is None
 
 
 def test_missing_markers_and_bad_inputs():

@@ -38,3 +38,26 @@ def test_radii_from_quadrilaterals_and_defaults():
     assert set(by["l_upper_arm"].source) == {"default"}
     elbow_sphere = next(s for s in spheres if s.marker == "l_elbow")
     np.testing.assert_allclose(elbow_sphere.radius, 0.05, atol=1e-3)  # max(0.05 upper-arm end, 0.05 forearm)
+
+
+def test_borrowed_ends_are_used_only_where_no_frame_is_measured_in_full():
+    """A quadrilateral measured at one end and borrowed at the other (source "borrowed") gives the radii
+    of a limb never measured in full; next to a frame that was, it is dropped for interpolation."""
+    cam = _camera()
+    F = 3
+    elbow = np.tile([0.0, 1.0, 0.0], (F, 1))
+    wrist = np.tile([0.3, 1.0, 0.0], (F, 1))
+    points = np.stack([elbow, wrist], axis=1)
+    names = ("l_elbow", "l_wrist")
+    up = np.array([0.0, 1.0, 0.0])
+    whole = cam.frames(F).project(np.stack([elbow + 0.05 * up, wrist + 0.03 * up, wrist - 0.03 * up,
+                                            elbow - 0.05 * up], axis=1))
+    lent = cam.frames(F).project(np.stack([elbow + 0.05 * up, wrist + 0.05 * up, wrist - 0.05 * up,
+                                           elbow - 0.05 * up], axis=1))  # the elbow's width at the wrist
+    (alone,), _ = solve_volumes(points, names, cam, {"l_forearm": (lent, ["borrowed"] * F)})
+    np.testing.assert_allclose(alone.radius, [[0.05, 0.05]] * F, atol=1e-3)
+    assert alone.source == ("borrowed",) * F
+    mixed = np.where(np.arange(F)[:, None, None] == 1, whole, lent)
+    (beside,), _ = solve_volumes(points, names, cam, {"l_forearm": (mixed, ["borrowed", "scan", "borrowed"])})
+    np.testing.assert_allclose(beside.radius, [[0.05, 0.03]] * F, atol=1e-3)
+    assert beside.source == ("interpolated", "scan", "interpolated")

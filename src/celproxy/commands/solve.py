@@ -155,7 +155,7 @@ def summary_lines(result: SolveResult, rel: tuple[float, float]) -> list[str]:
     if p.volumes:
         src = [s for v in p.volumes for s in v.source]
         lines.append(f"collision volumes: {len(p.volumes)} cylinders, {len(p.spheres)} spheres; radii from "
-                     + ", ".join(f"{k} {src.count(k)}" for k in ("box", "scan", "interpolated", "default") if src.count(k)))
+                     + ", ".join(f"{k} {src.count(k)}" for k in ("box", "scan", "borrowed", "interpolated", "default") if src.count(k)))
     lines += [f"warning: {w}" for w in result.warnings]
     return lines
 

@@ -204,7 +204,7 @@ def _run_drawn(data_dir: str, prior_keys: tuple[str, ...]) -> dict:
     out["layers_map"] = layers
     out["depth_series"] = {m: (z1[:, names.index(m)], z3[:, names.index(m)]) for m in names}
     src = [s for v in res.proxy.volumes for s in v.source]
-    out["volume_sources"] = {k: src.count(k) for k in ("box", "scan", "interpolated", "default") if src.count(k)}
+    out["volume_sources"] = {k: src.count(k) for k in ("box", "scan", "borrowed", "interpolated", "default") if src.count(k)}
     out["volumes"] = {v.name: (float(np.nanmean(v.radius[:, 0])), float(np.nanmean(v.radius[:, 1]))) for v in res.proxy.volumes}
     out["warnings"] = list(res.warnings)
     out["camera_distance"] = float(np.median(np.linalg.norm(cam.centers() - res.proxy.points.mean(axis=1), axis=1)))

@@ -18,7 +18,8 @@ class Volume:
     name : limb name (``l_forearm``); start, end : its markers (``l_elbow``, ``l_wrist``).
     radius : (F, 2) float, metres — r₁ at ``start``, r₂ at ``end``, per frame (NaN where unknown).
     source : (F,) str — where the radii came from: ``"box"`` (the drawing's quadrilateral),
-        ``"scan"`` (found in the image) or ``"default"``.
+        ``"scan"`` (found in the image), ``"borrowed"`` (one end found in the image, the other borrowed
+        from it), ``"interpolated"`` (over time, from other frames) or ``"default"``.
     """
 
     name: str

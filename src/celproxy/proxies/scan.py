@@ -44,7 +44,7 @@ from ..core.images import as_float_image, border_colour, over_white
 from ..core.markers import LIMBS, Limb
 from ..errors import InputError
 
-__all__ = ["ScanSettings", "LimbScan", "SCAN_SETTINGS", "drawing_style", "scan_limbs", "STYLES"]
+__all__ = ["ScanSettings", "LimbScan", "SCAN_SETTINGS", "drawing_style", "scan_limbs", "STYLES", "one_end"]
 
 # ScanSettings and SCAN_SETTINGS live in celproxy.config (the one home of tolerances); re-exported here.
 
@@ -611,6 +611,22 @@ def _measured(name: str, a: np.ndarray, d: np.ndarray, values: np.ndarray,
     ])
     half = values.mean(axis=0)
     return LimbScan(name, quad, (float(half[0]), float(half[1])), None, stations, one_sided, values.copy(), outline)
+
+
+def one_end(scan: LimbScan, a, b) -> LimbScan | None:
+    """A failed scan that measured one end of the limb in full (both sides), the other end borrowed from
+    it (a cylinder at that end's width, each side at its own distance): a torso whose stations near the
+    neck run along the shoulder line, a forearm whose stations near the wrist cross the hand. None
+    when the scan succeeded, or measured neither end or both. a, b : (2,) the limb's markers, pixels."""
+    if scan.quad is not None or scan.sides is None or scan.stations is None:
+        return None
+    done = np.isfinite(scan.sides).all(axis=0)  # (end,)
+    if done.sum() != 1:
+        return None
+    j = int(np.flatnonzero(done)[0])
+    values = np.repeat(scan.sides[:, j:j + 1], 2, axis=1)
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return _measured(scan.limb, a, b - a, values, scan.stations, scan.one_sided, scan.outline)
 
 
 def scan_limbs(

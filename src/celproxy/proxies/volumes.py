@@ -57,7 +57,9 @@ def solve_volumes(
     points : (F, M, 3) float, world metres: the attachment points (level 1)
     names : (M,) their marker names
     camera : Camera with F frames (or one)
-    quads : limb name → ((F, 4, 2) float pixels, NaN where none; (F,) str sources: "box" or "scan")
+    quads : limb name → ((F, 4, 2) float pixels, NaN where none; (F,) str sources: "box", "scan", or
+        "borrowed": one end measured, the other borrowed from it, used only where no frame of the limb
+        is "box" or "scan")
     defaults : limb → default (r1, r2) metres, for limbs with no quadrilateral in any frame
     scale : factor applied to the default radii (e.g. the prior figure's size over an adult's)
 
@@ -78,6 +80,9 @@ def solve_volumes(
         if limb.name in quads:
             q, src = quads[limb.name]
             ok = ~np.isnan(q).any(axis=(1, 2))
+            whole = ok & np.isin(np.asarray(src), ("box", "scan"))
+            if whole.any():  # one end borrowed from the other only where no frame measures both
+                ok = whole
             if ok.any():
                 za = cam.depth(a[:, None])[:, 0]
                 zb = cam.depth(b[:, None])[:, 0]
