@@ -303,6 +303,10 @@ def fit_branch_offsets(base: Motion, profile: ResolvedProfile, names: tuple[str,
                   base.rotations, jt)
 
 
+#: metres: the alternation of turn and aims ends when no child moved more than this in a round
+AIMED = 1e-4
+
+
 def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, ...], markers: np.ndarray,
                        rot: np.ndarray, pos: np.ndarray, rounds: int = 1) -> None:
     """:func:`markers_to_motion` of one block of frames, written into rot (F, J, 3, 3) (holding the
@@ -364,8 +368,12 @@ def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str,
         if kids:
             u = np.stack([markers[:, joint_of[c]] - markers[:, joint_of[j]] for c in kids], axis=1)
             local = [(a, c) for a, (b, c) in aim.items() if b == j]
+            last = None
             for _ in range(max(1, rounds) if local else 1):
                 v = np.stack([below(j, c, G @ rot[:, j]) for c in kids], axis=1)
+                if last is not None and np.abs(v - last).max() < AIMED:  # the children no longer move: done
+                    break
+                last = v
                 Q = _align(v, u)  # world-frame turn at joint j
                 rot[:, j] = np.swapaxes(G, -1, -2) @ Q @ G @ rot[:, j]
                 for a, c in local:  # each child aimed from where j's turn puts the joint a
