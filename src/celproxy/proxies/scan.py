@@ -346,9 +346,8 @@ def _within_mask(dist: np.ndarray, mask_e: np.ndarray, e: np.ndarray, r: np.ndar
     it on the mask and at least ``min_side`` and the stroke's width deep; a limb drawn as one line, a
     stroke with paper inside it (a stick figure's line beside its axis), a thin interior (a line's light
     core, the mask's margin beside a line along the axis) or a dark region keeps the mask's edge); a
-    filled figure, where its paint
-    ends (the first background pixel; the caller moves it inside the halo). Elsewhere (no figure pixel
-    near the mask's edge: a pale limb, a mask drawn wider still) the
+    filled figure, where its paint ends (the first background pixel; the caller moves it inside the
+    halo). Elsewhere (no figure pixel near the mask's edge: a pale limb, a mask drawn wider still) the
     mask's edge stays. dist (...) the mask's edge distances (NaN: none), mask_e (..., R) the mask's field
     along the rays (≥ 0 off the mask), e (..., R) the image's (line art: ≥ 0 dark; filled: ≥ 0
     background), r (R,) their distances."""
