@@ -617,6 +617,7 @@ def _limb_quads(drawing, names, images, masks, warnings,
         if not drawing.boxes:
             warnings.append("no images and no limb boxes: collision volumes use default radii")
         return out
+    limbs = {lb.name: lb for lb in LIMBS}
     failures: dict[str, tuple[list[int], str]] = {}  # limb -> (frames, last reason)
     one_sided: dict[str, int] = {}  # limb -> frames measured on one side only
     for i in range(F):
@@ -633,7 +634,7 @@ def _limb_quads(drawing, names, images, masks, warnings,
                 if res.one_sided:
                     one_sided[res.limb] = one_sided.get(res.limb, 0) + 1
             else:
-                lb = next(limb for limb in LIMBS if limb.name == res.limb)
+                lb = limbs[res.limb]
                 half = one_end(res, pts[lb.start], pts[lb.end])
                 if half is not None:  # used where no frame of the limb is measured at both ends (solve_volumes)
                     out[res.limb][0][i] = half.quad

@@ -24,13 +24,12 @@ Arrays in, dicts out; no files are read here except by :func:`scan_hand_limbs`.
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["HAND_1", "HAND_2", "WATERCOLOR_FRAMES", "CG_NAMES", "half_widths_2", "scan_hand_limbs",
+__all__ = ["HAND_1", "HAND_2", "WATERCOLOR_FRAMES", "half_widths_2", "scan_hand_limbs",
            "HandAgreement", "hand_agreement"]
 
 N = None
@@ -123,11 +122,8 @@ HAND_2: dict[tuple[str, str], tuple[tuple[float | None, float | None], tuple[flo
     ("char3", "r_shin"): ((-20.5, 15.5), (N, N)),
     ("char4", "torso"): ((-36.5, 19), (-12.5, 8.5)),
 }
-#: The Watercolor-Man frames measured, and keypoints.csv's joint names → celproxy's markers.
+#: The Watercolor-Man frames measured.
 WATERCOLOR_FRAMES = tuple(sorted({f for f, _ in HAND_1 if f.endswith(".jpg")}))
-CG_NAMES = {"Head": "head"} | {f"{side}-{part}": p + m for side, p in (("Left", "l_"), ("Right", "r_"))
-                               for part, m in (("Shoulder", "shoulder"), ("Elbow", "elbow"), ("Hand", "wrist"),
-                                               ("Hip", "hip"), ("Knee", "knee"), ("Foot", "ankle"))}
 #: Within this fraction of a hand width counts as agreeing (the issue's 15 %).
 TOLERANCE = 0.15
 
@@ -148,13 +144,16 @@ def scan_hand_limbs(data_dir: Path, settings=None) -> dict[tuple[str, str], obje
 
     settings = SCAN_SETTINGS if settings is None else settings
     data_dir = Path(data_dir)
-    folder = data_dir / "drawn" / "charactergan" / "Watercolor-Man"
-    with open(folder / "keypoints.csv", newline="") as fh:
-        rows = list(csv.reader(fh))
+    # keypoints.csv as imported (every keypoint frame); its Torso joint (the importer's spine, midway
+    # between shoulders and hips) left out: the hand widths were read on the limbs of the other joints
+    seq = IMPORTERS["charactergan"](data_dir / "drawn" / "charactergan" / "Watercolor-Man", order="file").sequence
+    frame_of = {Path(p).name: i for i, p in enumerate(seq.images)}
     out = {}
     for frame in WATERCOLOR_FRAMES:
-        pts = {CG_NAMES[r[0]]: (float(r[1]), float(r[2])) for r in rows if r[3] == frame and r[0] in CG_NAMES}
-        (image,) = read_frame_images([folder / frame])
+        i = frame_of[frame]
+        pts = {m: seq.points[i, j] for j, m in enumerate(seq.markers)
+               if m != "spine" and np.isfinite(seq.points[i, j]).all()}
+        (image,) = read_frame_images([seq.images[i]])
         out.update({(frame, s.limb): s for s in scan_limbs(image, pts, settings=settings)})
     for key in sorted({c for c, _ in HAND_1 if not c.endswith(".jpg")}):
         seq = IMPORTERS["animated-drawings"](data_dir / "drawn" / "animated-drawings" / "characters" / key).sequence

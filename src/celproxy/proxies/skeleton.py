@@ -320,28 +320,21 @@ def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str,
     def offset(j: int) -> np.ndarray:  # (F, 3, 1) joint j's local offset from its parent
         return np.broadcast_to((skel.offsets[j] if jt is None else jt[:, j])[..., None], (F, 3, 1))
 
-    def below(j: int, c: int, O: np.ndarray) -> np.ndarray:
-        """(F, 3) joint c minus joint j, j oriented O (F, 3, 3); the joints between keep their rotations."""
+    def chain(j: int, c: int, O: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(F, 3) joint c minus joint j, and (F, 3, 3) the world orientation of c's parent, j oriented O
+        (F, 3, 3); the joints between keep their rotations."""
         path = [c]
         while skel.parents[path[-1]] != j:
             path.append(int(skel.parents[path[-1]]))
         v, G = np.zeros((F, 3, 1)), O
         for k in reversed(path):
             v = v + G @ offset(k)
-            G = G @ rot[:, k]
-        return v[..., 0]
-
-    def above(j: int, a: int, O: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(F, 3) joint a minus joint j, and (F, 3, 3) the world orientation of a's parent, j oriented O."""
-        path = [a]
-        while skel.parents[path[-1]] != j:
-            path.append(int(skel.parents[path[-1]]))
-        v, G = np.zeros((F, 3, 1)), O
-        for k in reversed(path):
-            v = v + G @ offset(k)
-            if k != a:
+            if k != c:
                 G = G @ rot[:, k]
         return v[..., 0], G
+
+    def below(j: int, c: int, O: np.ndarray) -> np.ndarray:
+        return chain(j, c, O)[0]
 
     # below a branching marker joint b, the first joint u on each child c's path that is c's alone (a
     # clavicle, a hip joint) is turned to aim the chain at c where the markers put it from b (u ≠ c):
@@ -377,7 +370,7 @@ def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str,
                 Q = _align(v, u)  # world-frame turn at joint j
                 rot[:, j] = np.swapaxes(G, -1, -2) @ Q @ G @ rot[:, j]
                 for a, c in local:  # each child aimed from where j's turn puts the joint a
-                    d, Ga = above(j, a, G @ rot[:, j])
+                    d, Ga = chain(j, a, G @ rot[:, j])
                     want = markers[:, joint_of[c]] - markers[:, joint_of[j]] - d
                     Qa = _align(below(a, c, Ga @ rot[:, a])[:, None], want[:, None])
                     rot[:, a] = np.swapaxes(Ga, -1, -2) @ Qa @ Ga @ rot[:, a]
