@@ -260,6 +260,22 @@ def _branch_bones(parents: np.ndarray, joint_of: dict[int, int]) -> list[tuple[i
     return out
 
 
+def _turn_to_reach(v: np.ndarray, u: np.ndarray, roots: list[tuple[np.ndarray, np.ndarray]], which: list[int],
+                   rot: np.ndarray, pairs: list[tuple[int, int]], below) -> np.ndarray:
+    """(F, 3, 3) the world-frame turn at a branching joint j (least squares on positions, j fixed): v, u
+    (F, K, 3) its children's joints and markers relative to j; for the aimed children (``which``, their
+    first own joint a and marker joint c in ``pairs``, ``roots`` each (a − j, orientation of a's
+    parent)), a's point instead: it is carried to c's marker minus the chain's length from a to c
+    along the line from a, where that chain reaches the marker whatever the aim."""
+    pts, tgt = v.copy(), u.copy()
+    for (d, Ga), k, (a, c) in zip(roots, which, pairs):
+        reach = np.linalg.norm(below(a, c, Ga @ rot[:, a]), axis=-1, keepdims=True)
+        line = u[:, k] - d
+        pts[:, k] = d
+        tgt[:, k] = u[:, k] - reach * line / np.maximum(np.linalg.norm(line, axis=-1, keepdims=True), 1e-12)
+    return nearest_rotation(np.swapaxes(pts, -1, -2) @ tgt).swapaxes(-1, -2)
+
+
 def fit_branch_offsets(base: Motion, profile: ResolvedProfile, names: tuple[str, ...], markers: np.ndarray,
                        weights: SkeletonWeights = SKELETON_WEIGHTS) -> Motion:
     """``base`` with the rest offsets below each branching marker joint fitted to the solved markers.
@@ -362,12 +378,20 @@ def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str,
             u = np.stack([markers[:, joint_of[c]] - markers[:, joint_of[j]] for c in kids], axis=1)
             local = [(a, c) for a, (b, c) in aim.items() if b == j]
             last = None
-            for _ in range(max(1, rounds) if local else 1):
+            for r in range(max(1, rounds) if local else 1):
                 v = np.stack([below(j, c, G @ rot[:, j]) for c in kids], axis=1)
                 if last is not None and np.abs(v - last).max() < AIMED:  # the children no longer move: done
                     break
                 last = v
-                Q = _align(v, u)  # world-frame turn at joint j
+                # world-frame turn at joint j: first the directions to its children (Kabsch); once the
+                # children's first joints are aimed, the turn that brings each aimed joint a to where
+                # its chain reaches c (a point on the line from a to c, the chain's length from c) and
+                # each other child onto its marker: each chain's reach from a is fixed by the rig, so
+                # directions alone can leave a chest turned where no clavicle reaches its shoulder
+                # (measured on the prior x truth matrix: shoulders 5-8 cm off, 3-4 cm this way)
+                Q = _align(v, u) if r == 0 else _turn_to_reach(v, u, [chain(j, a, G @ rot[:, j]) for a, _ in local],
+                                                               [kids.index(c) for _, c in local], rot,
+                                                               [(a, c) for a, c in local], below)
                 rot[:, j] = np.swapaxes(G, -1, -2) @ Q @ G @ rot[:, j]
                 for a, c in local:  # each child aimed from where j's turn puts the joint a
                     d, Ga = chain(j, a, G @ rot[:, j])
