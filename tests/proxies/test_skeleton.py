@@ -358,3 +358,31 @@ def test_joint_angles_follow_a_shrug_and_a_hip_sway_the_prior_does_not_make(clip
           f"without aiming {plain.max() * 1000:.1f} mm")
     assert plain.max() > 0.02
     assert gap.max() < 0.005
+
+
+def test_a_chest_turned_so_each_clavicle_reaches_its_shoulder(monkeypatch):
+    """A ballet prior (CMU 05_14, a CC rig) on a drawn start-walk-stop (CMU 131_01, three-quarter view,
+    camera known): the level-3 markers place the shoulders where the rig's chest, turned towards the
+    directions of neck and shoulders, leaves a clavicle short of its shoulder by 8 cm. Turned instead so
+    that each clavicle's root lies at its chain's length from its shoulder, the rig reproduces every
+    marker within 6 cm (measured 4.9 cm; 8.2 cm turned by the directions)."""
+    import celproxy.proxies.skeleton as skeleton_module
+    from celproxy.evaluate.matrix import draw_truth
+
+    data = MOCAP.parent
+    scene = draw_truth(str(data), "cmu-cgspeed/cmu_131_01_mj_start_walk_stop.bvh", 45.0)
+    prior = read_clip(MOCAP / "cmu-cc" / "cmu_05_14_attitude_arabesque.bvh")
+    al = align_prior(scene.drawing, prior.markers(), prior.profile.markers, prior.motion.fps, camera=scene.camera)
+    cols = [prior.profile.markers.index(m) for m in al.markers]
+
+    def gap() -> float:
+        res = solve_proxy(scene.drawing, al, levels=("points", "skeleton"), prior_motion=prior.motion,
+                          prior_profile=prior.profile, prior_markers=prior.markers()[:, cols])
+        return float(np.linalg.norm(res.skeleton.markers - res.skeleton.solved, axis=-1).max())
+
+    reach = gap()
+    monkeypatch.setattr(skeleton_module, "_turn_to_reach", lambda v, u, *rest: skeleton_module._align(v, u))
+    directions = gap()
+    print(f"the rig's markers off the solved ones: {reach * 100:.1f} cm; turned by the directions {directions * 100:.1f} cm")
+    assert reach < 0.06
+    assert directions > reach + 0.02
