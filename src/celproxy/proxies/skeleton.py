@@ -225,7 +225,7 @@ def markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, 
     rotation for one, Kabsch for several); below a branching one (a pelvis with its hips and spine, a
     chest with its shoulders and neck), the first joint on each child's own path (a hip joint, a
     clavicle) also turns, to aim that child at its marker, alternating ``rounds`` times with the
-    branching joint's turn. Each frame's rotations are its own: computed in blocks of frames
+    branching joint's turn (after the first, a fit to positions: :func:`_turn_to_reach`). Each frame's rotations are its own: computed in blocks of frames
     (celproxy.core.blocks).
     """
     F, J = base.rotations.shape[:2]
