@@ -599,3 +599,107 @@ def test_cvat_video_points_tracks_and_bad_input(tmp_path):
 
     r = CliRunner().invoke(main, ["import", "cvat-video", str(CVAT_FIXTURE), "-o", str(tmp_path / "d.json")])
     assert r.exit_code == 0 and "5 frames" in r.output, r.output
+
+
+def _cvat_points_xml(meta: str, frames, extra: str = "") -> str:
+    """A CVAT for video 1.1 file of four points tracks at the CVAT frame numbers ``frames``."""
+    xml = ['<?xml version="1.0"?><annotations><version>1.1</version><meta><task>' + meta
+           + '<original_size><width>200</width><height>100</height></original_size></task></meta>']
+    for k, (name, x) in enumerate((("left_hip", 50), ("right_hip", 60), ("left_knee", 52), ("right_knee", 62))):
+        xml.append(f'<track id="{k}" label="{name}">' + "".join(
+            f'<points frame="{f}" outside="0" occluded="0" keyframe="1" points="{x + i},{40 + k}"/>'
+            for i, f in enumerate(frames)) + (extra if k == 0 else "") + "</track>")
+    return "".join(xml) + "</annotations>"
+
+
+def test_cvat_video_frames_numbered_from_the_tasks_start_frame_and_step(tmp_path):
+    """CVAT numbers a task's frames from its start_frame in steps of frame_filter's step=N (its video
+    exports of a task cut from frame 100, or of every 2nd frame): the drawing's frames are the task's,
+    in order, and the images are found by CVAT's frame number. A number that is not one of the task's
+    frames is refused; a track's end marked past the last frame (outside) is not a frame."""
+    from celproxy.io.importers import import_cvat_video
+
+    meta = "<size>3</size><mode>annotation</mode><start_frame>100</start_frame><stop_frame>104</stop_frame>"
+    (tmp_path / "annotations.xml").write_text(_cvat_points_xml(
+        meta + "<frame_filter>step=2</frame_filter>", (100, 102, 104),
+        '<points frame="106" outside="1" occluded="0" keyframe="1" points="0,0"/>'))
+    (tmp_path / "images").mkdir()
+    for n in (100, 102, 104):
+        Image.new("RGB", (200, 100), "white").save(tmp_path / "images" / f"frame_{n:06d}.png")
+    seq = import_cvat_video(tmp_path).sequence  # mode "annotation" (a task made from images), tracks inside
+    assert seq.n_frames == 3
+    assert seq.points[:, seq.column("l_hip")].tolist() == [[50.0, 40.0], [51.0, 40.0], [52.0, 40.0]]
+    assert [Path(p).name for p in seq.images] == ["frame_000100.png", "frame_000102.png", "frame_000104.png"]
+    for frames, why in (((100, 101, 102), "frame 101 is not one of the task's frames"),
+                        ((100, 102, 200000), "frame 200000 is not one of the task's frames")):
+        (tmp_path / "annotations.xml").write_text(_cvat_points_xml(meta + "<frame_filter>step=2</frame_filter>", frames))
+        with pytest.raises(InputError, match=why):
+            import_cvat_video(tmp_path)
+
+
+def test_cvat_video_never_keeps_one_point_silently_over_another(tmp_path):
+    """Two points for one label in one frame (two characters drawn as points tracks, a repeated
+    element) and a points shape with several points are refused, naming the frame and the label."""
+    from celproxy.io.importers import import_cvat_video
+
+    meta = "<size>2</size><mode>interpolation</mode>"
+    twice = _cvat_points_xml(meta, (0, 1)).replace(
+        "</annotations>", '<track id="9" label="left_hip"><points frame="1" outside="0" occluded="0" '
+                          'keyframe="1" points="90,40"/></track></annotations>')
+    (tmp_path / "annotations.xml").write_text(twice)
+    with pytest.raises(InputError, match="two points labelled 'left_hip'") as err:
+        import_cvat_video(tmp_path)
+    assert err.value.frame == 1
+    (tmp_path / "annotations.xml").write_text(_cvat_points_xml(meta, (0, 1)).replace('points="50,40"', 'points="50,40;90,40"'))
+    with pytest.raises(InputError, match="expected one point x,y; found 2"):
+        import_cvat_video(tmp_path)
+
+
+def test_coco_ids_as_text_and_an_empty_task(tmp_path):
+    """Exporters write ids as numbers or as text ("1"); a task with no annotation yet (or none visible)
+    is refused in one line, not with a traceback."""
+    ann = coco_person()
+    path = write_coco(tmp_path / "k.json", [(1, "a.png")], [(1, {**ann, "category_id": "1"})])
+    doc = json.loads(path.read_text())
+    doc["annotations"][0]["image_id"] = "1"
+    path.write_text(json.dumps(doc))
+    assert np.isfinite(import_coco(path).sequence.points).any()
+    for anns in ([], [(1, {**ann, "keypoints": [0 if k % 3 == 2 else v for k, v in enumerate(ann["keypoints"])]})]):
+        with pytest.raises(InputError, match="no marker is labelled in any frame"):
+            import_coco(write_coco(tmp_path / "e.json", [(1, "a.png")], anns))
+
+
+def test_import_keeps_what_celproxy_did_not_write(tmp_path):
+    """The drawing an import writes carries a checksum: a drawing written by hand (no checksum) or
+    changed since celproxy wrote it (in an editor, in `celproxy annotate`) is not replaced without
+    --force; celproxy's own output is. The output is never one of the frames' images, --force or not.
+    The limits the drawing's reader holds it to are checked at import (a frame rate of 1e9)."""
+    from click.testing import CliRunner
+
+    from celproxy.cli import main
+
+    Image.new("RGB", (640, 480), "white").save(tmp_path / "a.png")
+    src = write_coco(tmp_path / "k.json", [(1, "a.png")], [(1, coco_person())])
+    out = tmp_path / "drawing.json"
+
+    def run(*args):
+        return CliRunner().invoke(main, ["import", "coco", str(src), "-o", *args])
+
+    assert run(str(out)).exit_code == 0
+    assert run(str(out)).exit_code == 0  # its own output, unchanged: replaced
+    doc = json.loads(out.read_text())
+    doc["fps"] = 12
+    out.write_text(json.dumps(doc))
+    r = run(str(out))
+    assert r.exit_code == 2 and "changed since celproxy wrote it" in r.output and json.loads(out.read_text())["fps"] == 12
+    doc.pop("checksum")
+    out.write_text(json.dumps(doc))
+    r = run(str(out))
+    assert r.exit_code == 2 and "has no checksum" in r.output
+    assert run(str(out), "--force").exit_code == 0
+    r = run(str(tmp_path / "a.png"), "--force")
+    assert r.exit_code == 2 and "is, or holds, an input" in r.output
+    with Image.open(tmp_path / "a.png") as im:
+        assert im.size == (640, 480)
+    r = run(str(tmp_path / "d2.json"), "--fps", "1e9")
+    assert r.exit_code == 2 and "frame rate" in r.output and not (tmp_path / "d2.json").exists()

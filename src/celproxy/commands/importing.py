@@ -16,6 +16,7 @@ from ..core.drawing import DrawnSequence
 from ..errors import InputError
 from ..io.drawing_json import check_drawing_output, images_outside, write_drawing
 from ..io.importers import IMPORTERS
+from ..io.outdir import check_not_input
 
 __all__ = ["ImportRun", "run_import", "formats_taking"]
 
@@ -54,6 +55,9 @@ def run_import(fmt: str, src: Path, output: Path, *, force: bool = False, **opti
         raise InputError(f"{flags}: for {' and '.join(formats_taking(wrong[0])) or 'no format'} only", field=fmt)
     check_drawing_output(output, inputs=(src, given.get("images_dir")), force=force)
     res = importer(src, **given)
+    # the frames' images are known only now: the drawing is never written over one, --force or not
+    check_not_input(Path(output), [p for p in (*res.sequence.images, *res.sequence.segmentations) if p],
+                    inside_ok=True)
     write_drawing(res.sequence, output)
     return ImportRun(output, res.sequence, tuple(res.notes), tuple(res.unmapped),
                      tuple(images_outside(output, res.sequence)))

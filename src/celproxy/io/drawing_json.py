@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -15,7 +17,7 @@ from ..config import TOL
 from ..core.drawing import LIMB_NAMES, SUGGESTION_SOURCES, DrawnSequence, Suggestions
 from ..core.markers import MARKER_PARENT, MARKERS
 from ..errors import InputError
-from .atomic import atomic_write_json
+from .atomic import atomic_write_json, dumps_json
 from .jsonfile import as_fps, as_image_size, as_point, check_header, load_json
 
 __all__ = ["FORMAT", "read_drawing", "drawing_from_dict", "drawing_to_dict", "write_drawing", "drawing_files", "check_drawing_output",
@@ -23,7 +25,9 @@ __all__ = ["FORMAT", "read_drawing", "drawing_from_dict", "drawing_to_dict", "wr
 
 FORMAT = "celproxy.drawing"
 VERSIONS = (1, 2)  # 2: frames[i].suggested (markers suggested by `celproxy propagate`, not yet confirmed)
-_TOP = {"format", "version", "image_size", "fps", "markers", "frames"}
+#: "checksum": written by celproxy (:func:`write_drawing`), so that a drawing changed since (by hand, by
+#: another program, in `celproxy annotate`) is not replaced by a command's output without --force
+_TOP = {"format", "version", "image_size", "fps", "markers", "frames", "checksum"}
 _FRAME = {"image", "points", "boxes", "segmentation"}
 _FRAME_V2 = _FRAME | {"suggested"}
 
@@ -255,9 +259,35 @@ def check_drawing_output(path: str | os.PathLike, *, inputs=(), force: bool = Fa
         if f'"format": "{FORMAT}"'.encode() not in head:
             raise InputError("exists and is not a celproxy drawing; choose another output file or pass --force to "
                              "overwrite it", source=str(path))
+        why = _changed_since_written(path)
+        if why:
+            raise InputError(f"exists and {why}; choose another output file or pass --force to overwrite it",
+                             source=str(path))
+
+
+def _digest(doc: dict) -> str:
+    """The checksum of a drawing document (its fields but "checksum", as JSON reads them back)."""
+    body = {k: v for k, v in doc.items() if k != "checksum"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+    return "sha256:" + hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _changed_since_written(path: Path) -> str | None:
+    """Why the drawing file at ``path`` is not celproxy's own output as written, or None when it is."""
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return "cannot be read as JSON"
+    if not isinstance(doc, dict) or "checksum" not in doc:
+        return "has no checksum: celproxy did not write it (or a celproxy before 2026-12)"
+    if doc["checksum"] != _digest(doc):
+        return "was changed since celproxy wrote it (its checksum does not match)"
+    return None
 
 
 def write_drawing(seq: DrawnSequence, path: str | os.PathLike) -> None:
     """Write a drawing file atomically; image paths are made relative to its folder."""
     path = Path(path)
-    atomic_write_json(path, drawing_to_dict(seq, path.parent.absolute()))
+    doc = drawing_to_dict(seq, path.parent.absolute())
+    doc["checksum"] = _digest(json.loads(dumps_json(doc)))
+    atomic_write_json(path, doc)

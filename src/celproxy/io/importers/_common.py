@@ -14,6 +14,7 @@ from ...config import TOL
 from ...core.drawing import DrawnSequence
 from ...errors import InputError
 from ..images import image_size
+from ..jsonfile import as_fps, as_image_size
 
 __all__ = ["ImportResult", "source_file", "check_fps", "check_image_size", "absolute", "frame_list", "resolve_image_size", "make_result"]
 
@@ -172,6 +173,14 @@ def make_result(
             "no keypoint name maps to a canonical marker; names seen: " + ", ".join(names),
             source=source, field="keypoints",
         )
+    # the limits the drawing's reader holds it to: nothing is written that celproxy would then refuse
+    fps = as_fps(fps, source=source)
+    image_size = as_image_size([int(v) for v in image_size], source=source)
+    values = np.asarray(values, float)
+    if (values.ndim != 3 or values.shape[0] == 0 or values.shape[1] != len(names)
+            or not np.isfinite(values[:, list(columns.values())]).any()):
+        raise InputError("no marker is labelled in any frame (an annotation task not yet annotated?)",
+                         source=source, field="keypoints")
     w, h = image_size
     margin = TOL.image_margin * max(w, h)
     for marker, k in columns.items():

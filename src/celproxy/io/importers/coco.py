@@ -28,13 +28,18 @@ __all__ = ["import_coco"]
 DEFAULT_FPS = 24.0
 
 
+def _key(v) -> str:
+    """An id as text: exporters write category and image ids as numbers or as strings ("1")."""
+    return str(v)
+
+
 def _category(doc: dict, wanted: str | int | None, source: str) -> dict:
     """The keypoint category to read: ``wanted`` (name or id), else the only one annotations use."""
     cats = [c for c in doc["categories"] if isinstance(c, dict) and isinstance(c.get("keypoints"), list) and c["keypoints"]]
     if not cats:
         raise InputError("no category lists keypoints; expected a COCO keypoints file", source=source, field="categories")
     if wanted is not None:
-        hit = [c for c in cats if wanted in (c.get("id"), c.get("name"))]
+        hit = [c for c in cats if _key(wanted) in (_key(c.get("id")), _key(c.get("name")))]
         if not hit:
             raise InputError(f"no keypoint category {wanted!r}; categories: "
                              + ", ".join(f"{c.get('name')!r} (id {c.get('id')})" for c in cats),
@@ -48,8 +53,8 @@ def _category(doc: dict, wanted: str | int | None, source: str) -> dict:
 
 
 def _auto_category(doc: dict, cats: list[dict], source: str) -> dict:
-    used = {a.get("category_id") for a in doc["annotations"] if isinstance(a, dict) and a.get("keypoints")}
-    in_use = [c for c in cats if c.get("id") in used] or cats
+    used = {_key(a.get("category_id")) for a in doc["annotations"] if isinstance(a, dict) and a.get("keypoints")}
+    in_use = [c for c in cats if _key(c.get("id")) in used] or cats
     if len(in_use) > 1:
         raise InputError("several keypoint categories: " + ", ".join(f"{c.get('name')!r}" for c in in_use)
                          + "; pass category= (name or id) to choose one", source=source, field="categories")
@@ -67,9 +72,9 @@ def _images(doc: dict, source: str) -> tuple[list[dict], dict]:
     images = sorted(images, key=lambda im: natural_key(im["file_name"]))
     frame_of: dict = {}
     for f, im in enumerate(images):
-        if im["id"] in frame_of:
+        if _key(im["id"]) in frame_of:
             raise InputError(f"image id {im['id']!r} is used twice", source=source, frame=f, field="images.id")
-        frame_of[im["id"]] = f
+        frame_of[_key(im["id"])] = f
     return images, frame_of
 
 
@@ -142,12 +147,12 @@ def import_coco(
         where = f"annotations[{a}]"
         if not isinstance(ann, dict):
             raise InputError("expected an object", source=source, field=where)
-        if ann.get("category_id") != cat["id"] or not ann.get("keypoints"):
+        if _key(ann.get("category_id")) != _key(cat["id"]) or not ann.get("keypoints"):
             continue
-        if ann.get("image_id") not in frame_of:
+        if _key(ann.get("image_id")) not in frame_of:
             raise InputError(f"image_id {ann.get('image_id')!r} is not in 'images'", source=source,
                              field=f"{where}.image_id")
-        f = frame_of[ann["image_id"]]
+        f = frame_of[_key(ann["image_id"])]
         kp = ann["keypoints"]
         if (not isinstance(kp, list) or len(kp) != 3 * K
                 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in kp)):

@@ -12,9 +12,14 @@ CVAT exports every frame of a track, its interpolated frames too (``keyframe="0"
 ``outside`` is not in the frame (not visible); an ``occluded`` one is labelled behind something (kept as
 visible, or dropped with ``occluded="drop"``, as the COCO importer does). A keypoint missing from a frame
 is not visible there. Names map to the canonical markers by the same rules as COCO's
-(:func:`celproxy.io.importers._names.alias_marker`). Frames: ``meta/task/size`` (or the last annotated
-frame), their images ``frame_NNNNNN.png`` beside the XML in ``images/`` when present, the image size from
-``meta/task/original_size``.
+(:func:`celproxy.io.importers._names.alias_marker`). Frames: the task's (``meta/task`` or ``meta/job``),
+CVAT's frame numbers counted from ``start_frame`` in steps of ``frame_filter``'s ``step=N``,
+``size`` of them (or up to the last annotated frame); a number that is not one of them is refused,
+and two points for one label in one frame too (never one kept silently over the other). Their images
+``frame_NNNNNN.png`` (CVAT's number, or the position) beside the XML in ``images/`` when present, the
+image size from ``meta/task/original_size``. A file with ``<image>`` elements and no ``<track>`` is a
+CVAT for images export (CVAT's ``mode`` says "annotation" for every task made from images, so it
+does not decide).
 
 Parsed with ``defusedxml`` (entity expansion and external entities refused: an XML file someone sent
 cannot make celproxy read other files or exhaust memory).
@@ -23,6 +28,8 @@ cannot make celproxy read other files or exhaust memory).
 from __future__ import annotations
 
 import os
+import re
+from dataclasses import dataclass
 
 import numpy as np
 from defusedxml import ElementTree
@@ -55,15 +62,68 @@ def _int(el, key: str, source: str, what: str) -> int:
 
 def _point(el, source: str, frame: int, label: str) -> tuple[float, float]:
     text = el.get("points", "")
+    if ";" in text.strip().rstrip(";"):
+        raise InputError(f"expected one point x,y; found {text.count(';') + 1} ({text[:40]!r})", source=source,
+                         frame=frame, field=label)
     try:
-        first = text.split(";")[0]
-        x, y = (float(v) for v in first.split(","))
+        x, y = (float(v) for v in text.strip().rstrip(";").split(","))
     except ValueError:
         raise InputError(f"expected points=\"x,y\", found {text[:40]!r}", source=source, frame=frame,
                          field=label) from None
     if not (np.isfinite(x) and np.isfinite(y)):
         raise InputError("the point must be finite", source=source, frame=frame, field=label)
     return x, y
+
+
+@dataclass(frozen=True)
+class _Frames:
+    """The task's frames: CVAT numbers them from ``start_frame`` in steps of ``frame_filter``'s
+    ``step=N``; ``count`` frames (``meta/task/size``; None where not stated)."""
+
+    start: int
+    step: int
+    stop: int | None
+    count: int | None
+    source: str
+
+    def holds(self, number: int) -> bool:
+        i, off = divmod(number - self.start, self.step)
+        return not (number < self.start or off or (self.stop is not None and number > self.stop)
+                    or (self.count is not None and i >= self.count))
+
+    def index(self, number: int) -> int:
+        """The drawing's frame index of CVAT's frame ``number``."""
+        i = (number - self.start) // self.step
+        if not self.holds(number):
+            stop = self.stop if self.stop is not None else (
+                "?" if self.count is None else self.start + (self.count - 1) * self.step)
+            raise InputError(f"frame {number} is not one of the task's frames ({self.start} to {stop}, every "
+                             f"{self.step}{'' if self.count is None else f'; {self.count} frames'})",
+                             source=self.source, field="frame")
+        return i
+
+    def number(self, index: int) -> int:
+        return self.start + index * self.step
+
+
+def _task_frames(task, source: str) -> _Frames:
+    def meta(key: str) -> int | None:
+        text = (task.findtext(key) or "").strip() if task is not None else ""
+        if not text:
+            return None
+        if not text.isdigit() or int(text) >= 10 ** 7:
+            raise InputError(f"meta {key} {text[:20]!r} is not a whole number of frames", source=source, field=key)
+        return int(text)
+
+    step = 1
+    filt = (task.findtext("frame_filter") or "").strip() if task is not None else ""
+    if filt:
+        m = re.fullmatch(r"step\s*=\s*(\d+)", filt)
+        if m is None or int(m.group(1)) < 1:
+            raise InputError(f"frame_filter {filt[:30]!r}; expected step=N", source=source, field="frame_filter")
+        step = int(m.group(1))
+    count = meta("size")
+    return _Frames(meta("start_frame") or 0, step, meta("stop_frame"), count if count else None, source)
 
 
 def import_cvat_video(
@@ -102,15 +162,18 @@ def import_cvat_video(
     task = root.find("meta/task")
     if task is None:
         task = root.find("meta/job")
-    if task is not None and (task.findtext("mode") or "interpolation").strip() == "annotation":
-        raise InputError("this is a CVAT for images export (mode annotation); use `celproxy import coco` with a "
-                         "COCO keypoints export of the task", source=source, field="mode")
+    tracks = root.findall("track")
+    # decided by what the file holds, not by meta/task/mode: CVAT sets mode "annotation" on every task
+    # made from images (drawn frames uploaded as PNGs), and its video export of such a task holds tracks
+    if not tracks and root.find("image") is not None:
+        raise InputError("this is a CVAT for images export (<image> elements, no <track>); use `celproxy import "
+                         "coco` with a COCO keypoints export of the task", source=source, field="track")
+    frames = _task_frames(task, source)
 
     # per (frame, keypoint name): (x, y) or None where outside / dropped
     seen: dict[tuple[int, str], tuple[float, float] | None] = {}
     names: list[str] = []
     occluded_n = outside_n = 0
-    tracks = root.findall("track")
     if not tracks:
         raise InputError("no <track> elements: a CVAT for video export holds its annotations as tracks",
                          source=source, field="track")
@@ -121,18 +184,27 @@ def import_cvat_video(
     for t, track in enumerate(tracks):
         shapes = []
         for sk in track.findall("skeleton"):
-            f = _int(sk, "frame", source, f"track {t} skeleton")
+            number = _int(sk, "frame", source, f"track {t} skeleton")
             whole_out = sk.get("outside") == "1"
+            if whole_out and not frames.holds(number):  # a track's end marked past the task's last frame
+                continue
+            f = frames.index(number)
             for pt in sk.findall("points"):
                 shapes.append((f, pt.get("label", ""), pt, whole_out))
         for pt in track.findall("points"):
-            f = _int(pt, "frame", source, f"track {t} points")
-            shapes.append((f, track.get("label", ""), pt, False))
+            number = _int(pt, "frame", source, f"track {t} points")
+            if pt.get("outside") == "1" and not frames.holds(number):
+                continue
+            shapes.append((frames.index(number), track.get("label", ""), pt, False))
         for f, label, pt, whole_out in shapes:
             if not label:
                 raise InputError("a point without a label", source=source, frame=f, field="label")
             if label not in names:
                 names.append(label)
+            if (f, label) in seen:  # a second point for it: never one silently over the other
+                raise InputError(f"two points labelled {label!r} in this frame (two characters drawn with points "
+                                 "tracks, or a repeated element); celproxy reads one character per drawing",
+                                 source=source, frame=f, field=label)
             if whole_out or pt.get("outside") == "1":
                 outside_n += 1
                 seen[(f, label)] = None
@@ -145,9 +217,7 @@ def import_cvat_video(
             seen[(f, label)] = _point(pt, source, f, label)
     if not seen:
         raise InputError("the tracks hold no points", source=source, field="track")
-    last = max(f for f, _ in seen)
-    size_text = task.findtext("size") if task is not None else None
-    n_frames = max(last + 1, int(size_text) if size_text and size_text.strip().isdigit() else 0)
+    n_frames = frames.count if frames.count is not None else max(f for f, _ in seen) + 1
     values = np.full((n_frames, len(names), 2), np.nan)
     col = {n: k for k, n in enumerate(names)}
     for (f, label), xy in seen.items():
@@ -166,10 +236,11 @@ def import_cvat_video(
     images_dir = path.parent / "images"
     images: list[str | None] = [None] * n_frames
     if images_dir.is_dir():
-        for f in range(n_frames):
+        for f in range(n_frames):  # CVAT names them by the task's frame number (or, some, by position)
             for pattern in _IMAGE_NAMES:
-                p = images_dir / pattern.format(f)
-                if p.is_file():
+                p = next((q for q in (images_dir / pattern.format(frames.number(f)), images_dir / pattern.format(f))
+                          if q.is_file()), None)
+                if p is not None:
                     images[f] = absolute(p)
                     break
     columns, unmapped, notes = assign_markers(names, alias_marker)
