@@ -703,3 +703,47 @@ def test_import_keeps_what_celproxy_did_not_write(tmp_path):
         assert im.size == (640, 480)
     r = run(str(tmp_path / "d2.json"), "--fps", "1e9")
     assert r.exit_code == 2 and "frame rate" in r.output and not (tmp_path / "d2.json").exists()
+
+
+def test_exports_as_the_tools_lay_them_out(tmp_path):
+    """Label Studio's upload names ("9f2c1a7e-0010.png") order frames by the user's part; CVAT's COCO zip
+    keeps its images in images/<subset>/ beside annotations/; an --image-size that contradicts the
+    frames' images is refused; a tool's "R_Hand" is the wrist, as "Right Hand" is (celproxy's own
+    lower-case "r_hand" is the hand's end)."""
+    ann = coco_person()
+    ls = tmp_path / "ls"
+    ls.mkdir()
+    uploads = [(1, "ffff0000-0002.png"), (2, "0000ffff-0010.png"), (3, "a1b2c3d4-0001.png")]
+    anns = [(i, coco_person(dx=i)) for i, _ in uploads]
+    seq = import_coco(write_coco(ls / "k.json", uploads, anns)).sequence
+    assert seq.points[:, seq.column("l_wrist"), 0].tolist() == [
+        ann["keypoints"][3 * COCO17.index("left_wrist")] + dx for dx in (3, 1, 2)]
+    cvat = tmp_path / "cvat"
+    (cvat / "annotations").mkdir(parents=True)
+    (cvat / "images" / "default").mkdir(parents=True)
+    Image.new("RGB", (640, 480), "white").save(cvat / "images" / "default" / "walk_1.png")
+    src = write_coco(cvat / "annotations" / "person_keypoints_default.json", [(1, "walk_1.png")], [(1, ann)])
+    res = import_coco(src)
+    assert Path(res.sequence.images[0]) == (cvat / "images" / "default" / "walk_1.png").absolute()
+    assert not any("not found" in n for n in res.notes)
+    with pytest.raises(InputError, match="image_size 500x500 was given but the frame's image"):
+        import_coco(src, image_size=(500, 500))
+    names = ["R_Hand", "r_elbow", "Left Hand", "l_hand"]
+    kp = sum(([100 + 10 * k, 100, 2] for k in range(4)), [])
+    seq = import_coco(write_coco(tmp_path / "n.json", [(1, "x.png")], [(1, {"keypoints": kp, "category_id": 1})],
+                                 names=names)).sequence
+    assert {"r_wrist", "r_elbow", "l_wrist", "l_hand"} <= set(seq.markers)
+
+
+def test_openpose_folder_with_gaps_or_two_sequences(tmp_path):
+    """Files missing from the numbering are said in a note (the drawing's frames are the files in order);
+    a folder of two cameras' files (cam0_..., cam1_...) is two sequences, refused."""
+    frames = [[op_person("body25", centre=(200 + 5 * f, 240))] for f in range(5)]
+    folder = write_openpose(tmp_path / "op", frames)
+    for f in (2, 3):
+        (folder / f"clip_{f:012d}_keypoints.json").unlink()
+    res = import_openpose(folder, image_size=(640, 480))
+    assert res.sequence.n_frames == 3 and any("skip 2 frame(s)" in n for n in res.notes), res.notes
+    write_openpose(tmp_path / "op", frames[:2], prefix="cam1")
+    with pytest.raises(InputError, match="2 numbered sequences"):
+        import_openpose(folder, image_size=(640, 480))

@@ -108,7 +108,15 @@ def resolve_image_size(
         known at all (then the message asks for ``image_size``).
     """
     if override is not None:
-        return check_image_size(override, source=source)
+        size = check_image_size(override, source=source)
+        # the frames' images, where they exist, are what every later step lays the points on
+        frame, path = next(((f, p) for f, p, _ in files if p is not None and os.path.isfile(p)), (None, None))
+        found = None if path is None else image_size(path, source=source, frame=frame)
+        if found is not None and tuple(found) != size:
+            raise InputError(f"image_size {size[0]}x{size[1]} was given but the frame's image {path} is "
+                             f"{found[0]}x{found[1]} pixels; the points are pixels of the images the drawing names",
+                             source=source, frame=frame, field="image_size")
+        return size
     first: tuple[int, Size] | None = None
     for frame, path, declared in files:
         found = None if path is None else image_size(path, source=source, frame=frame)

@@ -3,8 +3,9 @@
 Free-form names (as CVAT or Label Studio users type them: ``"Left Wrist"``, ``"l_wrist"``,
 ``"LeftHand"``, ``"left-knee"``, ``"wrist.L"``) go through :func:`alias_marker`: case and separators
 do not matter, the side is a ``left``/``l`` or ``right``/``r`` word before or after the body part
-(or glued to its front), and the canonical marker names map to themselves. Sides are the
-character's own, as the tools label them.
+(or glued to its front), and the canonical marker names, written as celproxy writes them (``l_hand``,
+lower case), map to themselves; ``"R_Hand"`` is a tool's name and means the wrist, as ``"Right
+Hand"`` does. Sides are the character's own, as the tools label them.
 """
 
 from __future__ import annotations
@@ -64,8 +65,8 @@ def alias_marker(name: str) -> tuple[str, int] | None:
 
     Eyes, ears, heels, small toes and any name not recognised give None.
     """
-    if name.strip().lower() in MARKERS:
-        return name.strip().lower(), -1
+    if name.strip() in MARKERS:  # celproxy's own names, as it writes them (lower case)
+        return name.strip(), -1
     tok = _tokens(name)
     if not tok:
         return None

@@ -4,7 +4,9 @@ Read: ``{"images": [{"id", "file_name", "width", "height"}], "annotations": [{"i
 "category_id", "keypoints": [x, y, v] × K, "bbox"?, "area"?}], "categories": [{"id", "name",
 "keypoints": [names], "skeleton"}]}``; x, y in pixels (origin top-left); v = 0 not labelled, 1
 labelled but occluded, 2 visible. The frames are the images in natural sort order of
-``file_name`` (resolved against the JSON's folder). Keypoint names may be COCO-17's (nose,
+``file_name`` (Label Studio's upload prefix, 8 hex digits and ``-``, left out of the order), resolved
+against the JSON's folder, or where CVAT's COCO export zips them (``images/<subset>/`` beside
+``annotations/person_keypoints_<subset>.json``). Keypoint names may be COCO-17's (nose,
 left_eye, ..., right_ankle) or free-form names (``"Left Wrist"``, ``"r_knee"``, ``"LeftHand"``),
 matched by :func:`celproxy.io.importers._names.alias_marker`; eyes and ears are reported as
 unmapped.
@@ -12,7 +14,9 @@ unmapped.
 
 from __future__ import annotations
 
+import json
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +30,7 @@ from .openpose import track_person
 __all__ = ["import_coco"]
 
 DEFAULT_FPS = 24.0
+_UPLOAD = re.compile(r"^[0-9a-f]{8}-")
 
 
 def _key(v) -> str:
@@ -69,13 +74,25 @@ def _images(doc: dict, source: str) -> tuple[list[dict], dict]:
     for i, im in enumerate(images):
         if not isinstance(im, dict) or not isinstance(im.get("file_name"), str) or "id" not in im:
             raise InputError("expected {id, file_name, width, height}", source=source, field=f"images[{i}]")
-    images = sorted(images, key=lambda im: natural_key(im["file_name"]))
+    names = [os.path.basename(im["file_name"].replace("\\", "/")) for im in images]
+    # Label Studio stores uploads as "<8 hex digits>-<the user's file name>": frames go by the user's name
+    uploaded = all(_UPLOAD.match(n) for n in names)
+    images = sorted(images, key=lambda im: natural_key(_UPLOAD.sub("", os.path.basename(im["file_name"].replace("\\", "/")))
+                                                        if uploaded else im["file_name"]))
     frame_of: dict = {}
     for f, im in enumerate(images):
         if _key(im["id"]) in frame_of:
             raise InputError(f"image id {im['id']!r} is used twice", source=source, frame=f, field="images.id")
         frame_of[_key(im["id"])] = f
     return images, frame_of
+
+
+def _image_folders(src: Path) -> list[Path]:
+    """Where the images may lie: beside the JSON, else as CVAT's COCO export zips them
+    (``annotations/person_keypoints_<subset>.json`` beside ``images/<subset>/``)."""
+    base = src.parent
+    subset = src.stem.split("_", 2)[-1] if src.stem.startswith("person_keypoints_") else "default"
+    return [base, base.parent / "images" / subset, base.parent / "images", base / "images"]
 
 
 def _declared(im: dict, frame: int, source: str) -> tuple[int, int] | None:
@@ -154,14 +171,18 @@ def import_coco(
                              field=f"{where}.image_id")
         f = frame_of[_key(ann["image_id"])]
         kp = ann["keypoints"]
-        if (not isinstance(kp, list) or len(kp) != 3 * K
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in kp)):
+        if not isinstance(kp, list) or len(kp) != 3 * K:
             raise InputError(f"expected {3 * K} numbers x, y, v for the {K} keypoints of category "
                              f"{cat.get('name')!r}", source=source, frame=f, field=f"{where}.keypoints")
+        for i, val in enumerate(kp):
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not np.isfinite(val):
+                raise InputError(f"{'xyv'[i % 3]} of keypoint {names[i // 3]!r} must be a finite number, found "
+                                 f"{json.dumps(val)[:20]}", source=source, frame=f, field=f"{where}.keypoints")
         arr = np.array(kp, dtype=float).reshape(K, 3)
         v = arr[:, 2]
-        if not np.isin(v, (0, 1, 2)).all() or not np.isfinite(arr).all():
-            raise InputError("visibility v must be 0 (not labelled), 1 (occluded) or 2 (visible)",
+        if not np.isin(v, (0, 1, 2)).all():
+            bad = names[int(np.flatnonzero(~np.isin(v, (0, 1, 2)))[0])]
+            raise InputError(f"visibility v of keypoint {bad!r} must be 0 (not labelled), 1 (occluded) or 2 (visible)",
                              source=source, frame=f, field=f"{where}.keypoints")
         taken = (v == 2) | ((v == 1) & (occluded == "keep"))
         det = np.column_stack([np.where(taken[:, None], arr[:, :2], np.nan), taken.astype(float)])
@@ -186,7 +207,8 @@ def import_coco(
     if empty:
         notes.append(f"{frame_list(empty)}: no labelled keypoints")
     base = Path(src).parent
-    paths = [absolute(base / im["file_name"]) for im in images]
+    folder = next((d for d in _image_folders(Path(src)) if (d / images[0]["file_name"]).is_file()), base)
+    paths = [absolute(folder / im["file_name"]) for im in images]
     size = resolve_image_size([(f, p, _declared(im, f, source)) for f, (p, im) in enumerate(zip(paths, images))],
                               override=image_size, source=source)
     return make_result(source=source, names=names, columns=columns, values=track.poses[..., :2], image_size=size,

@@ -38,7 +38,7 @@ from defusedxml.common import DefusedXmlException
 from ...config import INPUT_LIMITS
 from ...errors import InputError
 from ..jsonfile import check_regular_file
-from ._common import ImportResult, absolute, check_fps, check_image_size, frame_list, make_result, source_file
+from ._common import ImportResult, absolute, check_fps, frame_list, make_result, resolve_image_size, source_file
 from ._names import alias_marker, assign_markers
 
 __all__ = ["import_cvat_video"]
@@ -223,16 +223,6 @@ def import_cvat_video(
     for (f, label), xy in seen.items():
         if xy is not None:
             values[f, col[label]] = xy
-    if image_size is None:
-        orig = task.find("original_size") if task is not None else None
-        if orig is None:
-            raise InputError("no meta/task/original_size; pass --image-size W H", source=source, field="original_size")
-        try:
-            image_size = (int(orig.findtext("width") or ""), int(orig.findtext("height") or ""))
-        except ValueError:
-            raise InputError("original_size needs whole-number width and height", source=source,
-                             field="original_size") from None
-    size = check_image_size(tuple(image_size), source=source)
     images_dir = path.parent / "images"
     images: list[str | None] = [None] * n_frames
     if images_dir.is_dir():
@@ -243,6 +233,18 @@ def import_cvat_video(
                 if p is not None:
                     images[f] = absolute(p)
                     break
+    declared = None
+    orig = task.find("original_size") if task is not None else None
+    if orig is not None:
+        try:
+            declared = (int(orig.findtext("width") or ""), int(orig.findtext("height") or ""))
+        except ValueError:
+            raise InputError("original_size needs whole-number width and height", source=source,
+                             field="original_size") from None
+    elif image_size is None and not any(images):
+        raise InputError("no meta/task/original_size; pass --image-size W H", source=source, field="original_size")
+    size = resolve_image_size([(f, p, declared) for f, p in enumerate(images)] or [(0, None, declared)],
+                              override=image_size, source=source)
     columns, unmapped, notes = assign_markers(names, alias_marker)
     empty = [f for f in range(n_frames) if np.isnan(values[f]).all()]
     if empty:

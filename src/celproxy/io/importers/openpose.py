@@ -16,6 +16,7 @@ When several people are in view, one person is followed through the sequence
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import NamedTuple
@@ -242,6 +243,9 @@ def detect_body25_variant(people: np.ndarray) -> tuple[str, int, int]:
 # ---------------------------------------------------------------------------------------------
 
 
+_FRAME_NUMBER = re.compile(r"^(.*?)(\d+)\D*$")
+
+
 def _frame_files(src: Path) -> tuple[list[Path], list[str]]:
     """The frame files of a folder (or the one file given), in the order of the frame numbers in their
     names (natural sort): every ``*.json`` that holds OpenPose's ``people`` list, whatever it is called
@@ -258,6 +262,19 @@ def _frame_files(src: Path) -> tuple[list[Path], list[str]]:
                              source=str(src))
         notes = [f"skipped {len(skipped)} JSON files that hold no OpenPose \"people\" list: "
                  f"{', '.join(p.name for p in skipped[:5])}{' ...' if len(skipped) > 5 else ''}"] if skipped else []
+        numbered = [_FRAME_NUMBER.match(p.name.removesuffix(".json").removesuffix("_keypoints")) for p in files]
+        if all(numbered):
+            prefixes = sorted({m.group(1) for m in numbered})
+            if len(prefixes) > 1:  # cam0_..., cam1_...: two sequences, not one
+                raise InputError(f"the folder holds {len(prefixes)} numbered sequences ({', '.join(repr(p) for p in prefixes[:4])}"
+                                 f"{' ...' if len(prefixes) > 4 else ''}); import each from a folder of its own",
+                                 source=str(src))
+            nums = np.array([int(m.group(2)) for m in numbered])
+            gaps = np.flatnonzero(np.diff(nums) > 1)
+            if gaps.size:
+                missing = int((np.diff(nums)[gaps] - 1).sum())
+                notes.append(f"the frame numbers skip {missing} frame(s) (first after {files[gaps[0]].name}); the "
+                             "drawing's frames are the files in order, so its timing closes up the gaps")
         return files, notes
     if not src.is_file():
         raise InputError("does not exist; expected an OpenPose JSON file or a folder of them", source=str(src))
