@@ -62,7 +62,7 @@ IMPORT = options(
     click.option("--image-size", nargs=2, type=int, metavar="W H", help="Image size, when the source has none."),
     click.option("--layout", type=click.Choice(["auto", "body25", "body25b", "coco18"]), help="OpenPose keypoint layout (default: auto)."),
     click.option("--min-confidence", type=float, help="OpenPose: keypoints below this confidence are not visible."),
-    click.option("--images-dir", type=PathArg, help="OpenPose: folder of the frames' images."),
+    click.option("--images-dir", type=PathArg, help="OpenPose, Label Studio: folder of the frames' images."),
     click.option("--merge-distance", type=float, help="OpenPose: merge a second detection within this fraction of the person's size."),
     click.option("--occluded", type=click.Choice(["keep", "drop"]), help="COCO, CVAT: keep or drop keypoints labelled occluded."),
     click.option("--category", help="COCO: the keypoint category (name or id) when the file has several."),

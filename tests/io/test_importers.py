@@ -50,7 +50,7 @@ def coco_point(name: str) -> tuple[int, int]:
 
 
 def test_importers_registry():
-    assert set(IMPORTERS) == {"coco", "openpose", "charactergan", "animated-drawings", "cvat-video"}
+    assert set(IMPORTERS) == {"coco", "openpose", "charactergan", "animated-drawings", "cvat-video", "label-studio"}
     assert IMPORTERS["openpose"] is import_openpose
 
 
@@ -747,3 +747,43 @@ def test_openpose_folder_with_gaps_or_two_sequences(tmp_path):
     write_openpose(tmp_path / "op", frames[:2], prefix="cam1")
     with pytest.raises(InputError, match="2 numbered sequences"):
         import_openpose(folder, image_size=(640, 480))
+
+
+def test_label_studio_json_and_json_min(tmp_path):
+    """Label Studio's exports of a keypoint project: x, y in percent of original_width/height; frames in
+    the order of the user's file names (the upload prefix left out), images found beside the export under
+    either name; a cancelled annotation skipped; JSON-MIN read the same; two points with one label in a
+    task refused."""
+    from celproxy.io.importers import IMPORTERS
+
+    labels = {"Left Wrist": (25.0, 50.0), "right_knee": (60.0, 80.0), "Nose": (50.0, 10.0), "tail": (5.0, 5.0)}
+
+    def result(label, x, y, w=400, h=200):
+        return {"type": "keypointlabels", "from_name": "kp", "to_name": "img", "original_width": w,
+                "original_height": h, "image_rotation": 0,
+                "value": {"x": x, "y": y, "width": 0.5, "keypointlabels": [label]}}
+
+    tasks = []
+    for k, (prefix, frame) in enumerate((("0000ffff", 2), ("ffff0000", 10), ("a1b2c3d4", 1))):
+        res = [result(lab, x + frame, y) for lab, (x, y) in labels.items()]
+        anns = [{"result": res[:1], "was_cancelled": True}, {"result": res, "was_cancelled": False}]
+        tasks.append({"id": k, "data": {"img": f"/data/upload/3/{prefix}-walk_{frame}.png"}, "annotations": anns})
+        Image.new("RGB", (400, 200), "white").save(tmp_path / f"walk_{frame}.png")
+    (tmp_path / "export.json").write_text(json.dumps(tasks))
+    res = IMPORTERS["label-studio"](tmp_path / "export.json")
+    seq = res.sequence
+    assert seq.image_size == (400, 200) and seq.n_frames == 3
+    assert [Path(p).name for p in seq.images] == ["walk_1.png", "walk_2.png", "walk_10.png"]
+    assert seq.points[:, seq.column("l_wrist")].tolist() == [[104.0, 100.0], [108.0, 100.0], [140.0, 100.0]]
+    assert seq.points[0, seq.column("r_knee")].tolist() == [244.0, 160.0]
+    assert seq.points[0, seq.column("head")].tolist() == [204.0, 20.0]
+    assert "tail" in res.unmapped
+    minimal = [{"image": t["data"]["img"], "id": t["id"],
+                "kp": [{**r["value"], "original_width": 400, "original_height": 200}
+                       for r in t["annotations"][1]["result"]]} for t in tasks]
+    (tmp_path / "min.json").write_text(json.dumps(minimal))
+    assert np.array_equal(IMPORTERS["label-studio"](tmp_path / "min.json").sequence.points, seq.points)
+    tasks[0]["annotations"][1]["result"].append(result("Nose", 1.0, 1.0))
+    (tmp_path / "export.json").write_text(json.dumps(tasks))
+    with pytest.raises(InputError, match="two points labelled 'Nose'"):
+        IMPORTERS["label-studio"](tmp_path / "export.json")

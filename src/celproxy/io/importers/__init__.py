@@ -3,7 +3,9 @@
 Each importer is ``import_X(src, *, fps=None, image_size=None, ...) -> ImportResult`` and is listed
 in :data:`IMPORTERS` under the name the CLI uses:
 
-- ``"coco"``: COCO keypoints JSON (CVAT, Label Studio exports) — :mod:`.coco`
+- ``"coco"``: COCO keypoints JSON (CVAT's export) — :mod:`.coco`
+- ``"label-studio"``: Label Studio's JSON and JSON-MIN exports of a keypoint project — :mod:`.label_studio`
+- ``"cvat-video"``: CVAT for video 1.1 XML — :mod:`.cvat_video`
 - ``"openpose"``: OpenPose ``*_keypoints.json`` files (BODY_25, BODY_25B, COCO-18) — :mod:`.openpose`
 - ``"charactergan"``: CharacterGAN ``keypoints.csv`` — :mod:`.charactergan`
 - ``"animated-drawings"``: AnimatedDrawings ``char_cfg.yaml`` — :mod:`.animated_drawings`
@@ -22,11 +24,12 @@ from collections.abc import Callable
 from ._common import ImportResult
 
 __all__ = ["ImportResult", "IMPORTERS", "import_coco", "import_openpose", "import_charactergan", "import_animated_drawings",
-           "import_cvat_video"]
+           "import_cvat_video", "import_label_studio"]
 from .animated_drawings import import_animated_drawings
 from .charactergan import import_charactergan
 from .coco import import_coco
 from .cvat_video import import_cvat_video
+from .label_studio import import_label_studio
 from .openpose import import_openpose
 
 #: Importer by format name (the CLI's ``celproxy import FORMAT``).
@@ -36,5 +39,6 @@ IMPORTERS: dict[str, Callable[..., ImportResult]] = {
     "charactergan": import_charactergan,
     "animated-drawings": import_animated_drawings,
     "cvat-video": import_cvat_video,
+    "label-studio": import_label_studio,
 }
 
