@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from .errors import InputError
 
-__all__ = ["REFINE_SPANS", "REFINE_STEPS", "DEGENERATE_WARP", "SEARCH_AZIMUTHS", "SEARCH_ELEVATIONS", "SEARCH_BAND", "SEARCH_MIN_BAND", "SEARCH_SCALES",
+__all__ = ["REFINE_SPANS", "REFINE_STEPS", "DEGENERATE_WARP", "PRIOR_CUT_SPEED", "SEARCH_AZIMUTHS", "SEARCH_ELEVATIONS", "SEARCH_BAND", "SEARCH_MIN_BAND", "SEARCH_SCALES",
            "SEARCH_MAX_RATE", "REFINE_EXTRA", "REFINE_AZIMUTHS", "REFINE_ELEVATIONS",
            "REFINE_MARGIN", "REFINE_SHIFT", "SEGMENT_OVERLAP", "LB_CELLS", "SkeletonWeights", "SKELETON_WEIGHTS", "Tolerances", "TOL", "ScanSettings", "SCAN_SETTINGS", "PointWeights", "POINT_WEIGHTS", "DEFAULT_LIMB_RADII", "CameraWeights", "RegistrationWeights", "CAMERA_WEIGHTS", "REGISTRATION_WEIGHTS",
            "DEFAULT_FOCAL_FACTOR", "FRAME_BLOCK", "FRAME_THREADS", "OutputRules", "OUTPUT_RULES", "WarpSettings", "WARP_SETTINGS", "PLAUSIBLE_DEPTH_RATIO", "POSE_MISMATCH_RATIO", "JsonLimits", "JSON_LIMITS", "InputLimits", "INPUT_LIMITS"]
@@ -372,6 +372,10 @@ REFINE_STEPS: int = 5
 #: A time warp that matches the drawing to less than this fraction of its duration in the prior is
 #: reported (a prior that stands still where the drawing moves).
 DEGENERATE_WARP: float = 0.25
+
+#: m/s: a prior whose markers' centre moves faster than this between two clip frames jumps there (a cut,
+#: the seam of a clip looped by joining it to itself: 4 m in one frame); a sprint is about 10 m/s
+PRIOR_CUT_SPEED: float = 30.0
 
 
 @dataclass(frozen=True)

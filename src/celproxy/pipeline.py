@@ -17,6 +17,7 @@ from .config import (
     MIN_MARKERS,
     PLAUSIBLE_DEPTH_RATIO,
     POSE_MISMATCH_RATIO,
+    PRIOR_CUT_SPEED,
     REFINE_SPANS,
     REFINE_STEPS,
     SETTINGS,
@@ -31,7 +32,7 @@ from .core.markers import LIMBS, ResolvedProfile, mirror_name
 from .core.motion import Motion, mirror_motion
 from .core.rotations import rotation_y
 from .core.skeleton import Skeleton
-from .errors import InputError
+from .errors import EstimationError, InputError
 from .prior.descriptor import retarget_upper_body
 from .prior.register import Registration, fit_under_camera
 from .prior.timewarp import TimeWarp, sample_prior, time_warp
@@ -164,6 +165,10 @@ def align_prior(
     band : Sakoe-Chiba band of the time warp, drawn frames
     settings : the weights; this step uses its ``camera``, ``registration`` and ``warp`` sections
     """
+    cuts = prior_cuts(prior_markers, prior_fps)
+    if cuts.size:
+        return _align_on_stretches(drawing, prior_markers, prior_names, prior_fps, cuts, view=view, camera=camera,
+                                   focal=focal, band=band, settings=settings)
     camera_weights, registration_weights, warp_settings = settings.camera, settings.registration, settings.warp
     dcols, pcols, names = common_markers(drawing, prior_names)
     notes = []
@@ -281,6 +286,42 @@ def align_prior(
     notes += depth_check(drawn, points, cam.frames(F))
     return PriorAlignment(names, final_warp, (float(view[0]), float(view[1])), mirrored, search, cam,
                           camera is None, points, xm, err, registration, estimate, tuple(notes))
+
+
+def prior_cuts(markers: np.ndarray, fps: float, speed: float = PRIOR_CUT_SPEED) -> np.ndarray:
+    """(K,) int: the clip frames k after which the prior jumps (its markers' centre moves faster than
+    ``speed`` m/s from frame k to k + 1: a cut, a looped clip's seam). markers (N, M, 3) metres."""
+    if markers.shape[0] < 2:
+        return np.zeros(0, int)
+    centre = np.nanmean(markers, axis=1)
+    step = np.linalg.norm(np.diff(centre, axis=0), axis=-1) * fps
+    return np.flatnonzero(np.nan_to_num(step) > speed)
+
+
+def _align_on_stretches(drawing: DrawnSequence, prior_markers: np.ndarray, prior_names, prior_fps: float,
+                        cuts: np.ndarray, **kw) -> PriorAlignment:
+    """:func:`align_prior` on each continuous stretch of a prior that jumps (``cuts``), the one that fits
+    best kept (reprojection RMS of the fitted prior), its times counted in the whole clip: a warp
+    across the jump would place the prior on both sides of it."""
+    bounds = np.concatenate([[0], cuts + 1, [prior_markers.shape[0]]])
+    tried, failed = [], []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        try:
+            al = align_prior(drawing, prior_markers[a:b], prior_names, prior_fps, **kw)
+        except (InputError, EstimationError) as exc:
+            failed.append(f"{a}-{b - 1}: {exc}")
+            continue
+        tried.append((al.rms_px, int(a), int(b), al))
+    jumps = ", ".join(str(int(k)) for k in cuts[:5]) + (" ..." if len(cuts) > 5 else "")
+    if not tried:
+        raise EstimationError(f"the prior jumps after clip frame(s) {jumps} (a cut or a looped clip's seam) and no "
+                              f"continuous stretch of it fits: {'; '.join(failed[:3])}")
+    rms, a, b, al = min(tried, key=lambda t: t[0])
+    w = al.warp
+    warp = TimeWarp(w.prior_frames + a, w.prior_times + a, w.cost, w.path, w.columns)
+    note = (f"the prior jumps after clip frame(s) {jumps} (its markers move over {PRIOR_CUT_SPEED:g} m/s: a cut or a "
+            f"looped clip's seam); fitted on each continuous stretch, kept frames {a}-{b - 1} ({rms:.1f} px)")
+    return replace(al, warp=warp, notes=(note,) + tuple(al.notes))
 
 
 @dataclass(frozen=True, eq=False)

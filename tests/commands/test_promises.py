@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from conftest import MOCAP, needs_mocap
 
 from celproxy.cli import main
 from celproxy.errors import InputError
@@ -360,3 +361,33 @@ def test_a_solve_reports_its_steps(sample_dir, tmp_path):
     steps: list[str] = []
     run_solve(sample_dir / "drawing.json", sample_dir / "prior_walk_06_01.bvh", tmp_path / "out", progress=steps.append)
     assert [s.split()[0] for s in steps] == ["fitting", "solving", "writing"], steps
+
+
+def test_an_input_reached_through_a_link_in_the_output_folder_is_refused(scene, sample_dir, tmp_path):
+    """The prior given as a link inside the output folder: replacing the folder would take the link, a
+    file celproxy did not write, with it (--force or not)."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "prior.bvh").symlink_to(sample_dir / "prior_walk_06_01.bvh")
+    r = run("solve", scene / "drawing.json", "--prior", out / "prior.bvh", "-o", out, "--force")
+    assert r.exit_code == 2 and "input of this command" in r.output, r.output
+    assert (out / "prior.bvh").is_symlink()
+
+
+@needs_mocap
+def test_proxy_prior_frames_are_the_files_frames(tmp_path):
+    """proxy.json numbers the prior's frames as the file does, as alignment.json does: CMU 12_01's frame
+    0 is a reference pose that celproxy drops, and --prior-range counts from the file's start too."""
+    clip = MOCAP / "cmu-cgspeed" / "cmu_12_01_walk.bvh"
+    scene = tmp_path / "scene"
+    assert run("synth", clip, "--duration", 0.5, "--size", 160, 120, "-o", scene).exit_code == 0
+    for extra in ((), ("--prior-range", "100:400")):
+        out = tmp_path / f"solved{len(extra)}"
+        r = run("solve", scene / "drawing.json", "--prior", clip, "--camera",
+                scene / "camera.json", "--levels", "points", "-o", out, *extra)
+        assert r.exit_code == 0, r.output
+        proxy = json.loads((out / "proxy.json").read_text())["prior_frames"]
+        alignment = json.loads((out / "alignment.json").read_text())["prior_frames"]
+        assert proxy == alignment and min(proxy) >= (100 if extra else 1)
+    truth = json.loads((scene / "truth.json").read_text())["clip_frames"]
+    assert min(truth) >= 1  # the synthetic drawing's own truth, in the file's numbers too

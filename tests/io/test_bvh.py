@@ -269,3 +269,28 @@ def test_markers_map_adds_a_rig(tmp_path):
     assert "l_toe" in prof.missing
     with pytest.raises(InputError, match="markers-map names joints the rig does not have: l_toe -> 'Ltoe'"):
         detect_profile(names, override={**mapping, "l_toe": "Ltoe"})
+
+
+@needs_mocap
+def test_files_as_other_tools_write_them(tmp_path):
+    """The same motion read alike when the file has a UTF-8 byte-order mark, blank lines between frames,
+    joint names with spaces (3ds Max's Biped: ``JOINT Bip01 L Thigh``), or a CC rig's names without their
+    ``CC_Base_`` prefix (its Pelvis joint carries only the legs: the pelvis marker goes to Hip, where the
+    spine and the legs part, and says so)."""
+    src = MOCAP / "cmu-cc" / "cmu_06_01_walk.bvh"
+    text = src.read_text()
+    ref = read_clip(src)
+    lines = text.splitlines()
+    motion = next(i for i, l in enumerate(lines) if l.strip() == "MOTION")
+    blank = "\n".join(lines[:motion + 10] + ["", "   "] + lines[motion + 10:]) + "\n"
+    spaced = text.replace("CC_Base_L_", "CC Base L ").replace("CC_Base_R_", "CC Base R ")
+    variants = {"bom.bvh": "\ufeff" + text, "blank.bvh": blank, "spaces.bvh": spaced,
+                "noprefix.bvh": text.replace("CC_Base_", "")}
+    for name, body in variants.items():
+        (tmp_path / name).write_text(body, encoding="utf-8")
+        got = read_clip(tmp_path / name)
+        np.testing.assert_allclose(got.markers(), ref.markers(), atol=1e-9, err_msg=name)
+    got = read_clip(tmp_path / "noprefix.bvh")
+    assert got.motion.skeleton.names[got.profile.joint_of("pelvis")] == "Hip"
+    assert any("Pelvis carries the legs but not the spine" in d for d in got.profile.doubts)
+    assert "CC Base L Thigh" in read_clip(tmp_path / "spaces.bvh").motion.skeleton.names

@@ -151,3 +151,24 @@ def test_weights_are_overridable(sample_dir, tmp_path):
     r = CliRunner().invoke(main, ["align", str(sample_dir / "drawing.json"), "--prior", str(sample_dir / "prior_walk_06_01.bvh"),
                                   "-o", str(tmp_path / "w"), "--weight", "omega=3"])
     assert r.exit_code == 2 and "expected SECTION.NAME=VALUE with SECTION.NAME one of camera.reprojection" in r.output
+
+
+def test_a_prior_looped_by_joining_it_to_itself_is_fitted_on_one_stretch(truth_clip, other_walk):
+    """A clip joined to itself jumps back to its start at the seam (metres in one frame): the warp and
+    the registration never span it. Each continuous stretch is fitted and the best kept, its times
+    counted in the whole clip: the same fit as the clip alone, with a note naming the jump."""
+    from celproxy.pipeline import prior_cuts
+
+    opts = SynthOptions(azimuth=90, elevation=5, duration=1.5, tracking=True, image_size=(640, 480))
+    sc = make_scene(truth_clip.markers(), truth_clip.profile.markers, truth_clip.motion.fps, opts)[0]
+    X = other_walk.markers()
+    head = 20
+    looped = np.concatenate([X[:head] + [5.0, 0.0, 0.0], X])  # a short stretch 5 m aside, then the walk
+    assert prior_cuts(looped, other_walk.motion.fps).tolist() == [head - 1]
+    assert prior_cuts(X, other_walk.motion.fps).size == 0
+    kw = {"camera": sc.camera}
+    alone = align_prior(sc.drawing, X, other_walk.profile.markers, other_walk.motion.fps, **kw)
+    al = align_prior(sc.drawing, looped, other_walk.profile.markers, other_walk.motion.fps, **kw)
+    np.testing.assert_allclose(al.warp.prior_times, alone.warp.prior_times + head, atol=1e-6)
+    np.testing.assert_allclose(al.prior_points, alone.prior_points, atol=1e-6)
+    assert any(f"jumps after clip frame(s) {head - 1}" in n and f"kept frames {head}-" in n for n in al.notes), al.notes

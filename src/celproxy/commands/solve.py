@@ -96,6 +96,8 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
     say(f"solving the levels {', '.join(levels)}")
     result = solve_proxy(run.drawing, al, levels=levels, point_markers=points, images=images, masks=masks,
                          settings=settings, **skel_kw)
+    # the prior's frames as the file numbers them (a dropped reference pose, --prior-range), as alignment.json
+    result = replace(result, proxy=replace(result.proxy, prior_frames=result.proxy.prior_frames + run.first_frame))
     if result.skeleton is not None:
         result = replace(result, proxy=replace(result.proxy, skeleton="skeleton.bvh"))
     view_d = view_to_dict(al, rel)

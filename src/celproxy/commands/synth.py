@@ -23,4 +23,5 @@ def run_synth(clip_path: Path, opts: SynthOptions, output: Path, *, markers_map:
     check_output_folder(output, inputs=inputs, force=force)
     clip = read_clip(clip_path, markers_map=markers_map)
     scene, images = make_scene(clip.markers(), clip.profile.markers, clip.motion.fps, opts)
-    return write_scene(scene, images, output, clip.name, progress=progress, inputs=inputs, force=force)
+    return write_scene(scene, images, output, clip.name, progress=progress, inputs=inputs, force=force,
+                       first_frame=clip.first_frame)

@@ -648,6 +648,17 @@ def match_rig(
             above = [j for j in spine_like if all(is_below(a, j) for a in arms)] or spine_like
             chest = max(above, key=lambda j: (depth[j], j))
         named["chest"] = chest
+        if (par is not None and "pelvis" not in chosen and "pelvis" in named
+                and not (chest == named["pelvis"] or is_below(chest, named["pelvis"]))):
+            # a joint named like a pelvis that carries only the legs (a CC rig without its prefix: Hip is
+            # the root, Pelvis its child with the thighs): the pelvis is where the spine and the legs part
+            k = named["pelvis"]
+            while k >= 0 and not (chest == k or is_below(chest, k)):
+                k = int(par[k])
+            if k >= 0:
+                doubts.append(f"{names[named['pelvis']]} carries the legs but not the spine; pelvis = {names[k]}, "
+                              "where the spine and the legs part")
+                named["pelvis"] = k
         pelvis = chosen.get("pelvis", named.get("pelvis"))
         if pelvis is None and body is not None:
             pelvis = body.central.get("pelvis")  # Rigify: the root is DEF-spine, no joint says pelvis

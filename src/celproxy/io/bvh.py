@@ -116,6 +116,15 @@ class _Tokens:
     def peek(self) -> str | None:
         return self.items[self.pos][0] if self.pos < len(self.items) else None
 
+    def name(self, what: str) -> tuple[str, int]:
+        """A joint's name: the rest of its line up to ``{`` (3ds Max's Biped writes ``Bip01 L Thigh``)."""
+        tok, ln = self.next(what)
+        parts = [tok]
+        while self.pos < len(self.items) and self.items[self.pos][1] == ln and self.items[self.pos][0] != "{":
+            parts.append(self.items[self.pos][0])
+            self.pos += 1
+        return " ".join(parts), ln
+
 
 def _joint_header(tk: _Tokens, joints: list[_Joint], parent: int, name: str, line: int) -> int:
     """Read a joint's ``{ OFFSET ... CHANNELS ...`` and append it; returns its index."""
@@ -162,7 +171,7 @@ def _parse_hierarchy(tk: _Tokens, joints: list[_Joint], name: str, line: int) ->
         if up == "}":
             stack.pop()
         elif up == "JOINT":
-            child, cln = tk.next("a joint name")
+            child, cln = tk.name("a joint name")
             stack.append(_joint_header(tk, joints, idx, child, cln))
         elif up == "END":
             tk.expect("Site")
@@ -177,14 +186,14 @@ def _parse_hierarchy(tk: _Tokens, joints: list[_Joint], name: str, line: int) ->
 
 def parse_bvh(text: str, source: str = "<bvh>") -> tuple[list[_Joint], np.ndarray, float]:
     """Parse BVH text into joints, the raw channel matrix (frames, channels) and the frame time."""
-    tk = _Tokens(text, source)
+    tk = _Tokens(text.removeprefix("\ufeff"), source)  # a UTF-8 byte-order mark, as some Windows tools write
     if not tk.items:
         raise InputError("empty file; expected a BVH file starting with HIERARCHY", source=source, line=1)
     tk.expect("HIERARCHY")
     tok, ln = tk.next("ROOT")
     if tok.upper() != "ROOT":
         raise tk.error(f"expected ROOT, found {tok!r}", ln)
-    name, ln = tk.next("the root's name")
+    name, ln = tk.name("the root's name")
     joints: list[_Joint] = []
     _parse_hierarchy(tk, joints, name, ln)
     if tk.peek() is not None:
@@ -223,19 +232,19 @@ def parse_bvh(text: str, source: str = "<bvh>") -> tuple[list[_Joint], np.ndarra
                          f"seconds, found {frame_time:.6g}", source=source, line=i + 2)
     n_ch = sum(len(j.channels) for j in joints)
     first = i + 2
-    data_lines = lines[first:]
-    # drop trailing blank lines only
-    while data_lines and not data_lines[-1].strip():
-        data_lines.pop()
+    # blank lines (between frames, at the end) are not frames; each frame's line number kept for errors
+    numbered = [(ln, l) for ln, l in enumerate(lines[first:], start=first + 1) if l.strip()]
+    data_lines = [l for _, l in numbered]
+    line_of = [ln for ln, _ in numbered] + [len(lines) + 1]
     if len(data_lines) < n_frames:
         raise InputError(
             f"truncated: the header promises {n_frames} frames but only {len(data_lines)} follow",
-            source=source, line=first + len(data_lines),
+            source=source, line=line_of[len(data_lines) - 1] if data_lines else first,
         )
     if len(data_lines) > n_frames:
         raise InputError(
             f"{len(data_lines) - n_frames} more frame line(s) than the {n_frames} the header promises",
-            source=source, line=first + n_frames + 1,
+            source=source, line=line_of[n_frames],
         )
     counts = np.fromiter((len(l.split()) for l in data_lines), dtype=np.int64, count=n_frames)
     bad = np.flatnonzero(counts != n_ch)
@@ -243,7 +252,7 @@ def parse_bvh(text: str, source: str = "<bvh>") -> tuple[list[_Joint], np.ndarra
         k = int(bad[0])
         raise InputError(
             f"frame {k} has {counts[k]} values; the hierarchy has {n_ch} channels",
-            source=source, line=first + k + 1, frame=None,
+            source=source, line=line_of[k], frame=None,
         )
     try:
         values = np.array(" ".join(data_lines).split(), dtype=float).reshape(n_frames, n_ch)
@@ -252,13 +261,13 @@ def parse_bvh(text: str, source: str = "<bvh>") -> tuple[list[_Joint], np.ndarra
             try:
                 [float(v) for v in l.split()]
             except ValueError:
-                raise InputError(f"frame {k}: a value is not a number", source=source, line=first + k + 1) from None
+                raise InputError(f"frame {k}: a value is not a number", source=source, line=line_of[k]) from None
         raise
     ok = np.isfinite(values) & (np.abs(values) <= INPUT_LIMITS.max_bvh_value)
     if not ok.all():
         k, c = (int(v[0]) for v in np.nonzero(~ok))
         raise InputError(f"frame {k}: value {values[k, c]:.6g} of channel {c} is not a finite number within "
-                         f"±{INPUT_LIMITS.max_bvh_value:g}", source=source, line=first + k + 1)
+                         f"±{INPUT_LIMITS.max_bvh_value:g}", source=source, line=line_of[k])
     return joints, values, frame_time
 
 
@@ -365,10 +374,15 @@ def _build_motion(joints, values, frame_time, source, units, up, translation, ma
         ankles = 0.5 * (raw_pos[:, prof.joint_of("l_ankle")] + raw_pos[:, prof.joint_of("r_ankle")])
         up_vec = np.median(head - ankles, axis=0)
         pelvis = prof.joint_of("pelvis")
-        height = skel_raw.chain_length(pelvis, prof.joint_of("head")) + 0.5 * (
-            skel_raw.chain_length(pelvis, prof.joint_of("l_ankle"))
-            + skel_raw.chain_length(pelvis, prof.joint_of("r_ankle"))
-        )
+        try:
+            height = skel_raw.chain_length(pelvis, prof.joint_of("head")) + 0.5 * (
+                skel_raw.chain_length(pelvis, prof.joint_of("l_ankle"))
+                + skel_raw.chain_length(pelvis, prof.joint_of("r_ankle"))
+            )
+        except ValueError as exc:  # a mapping (a markers map's, or the rules') that is not a body
+            raise InputError(f"{exc}: the head and the ankles must hang below the pelvis (`celproxy info` shows "
+                             "which joint carries each marker; --markers-map sets them)", source=source,
+                             field="joints") from None
     else:
         up_vec = np.array([0.0, 1.0, 0.0])
         # the two longest root-to-leaf chains: about the height (or the arm span)

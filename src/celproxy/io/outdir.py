@@ -108,11 +108,13 @@ def check_not_input(path: str | os.PathLike, inputs: Iterable[str | os.PathLike 
         Naming the output folder and the input it would touch.
     """
     out = Path(path).resolve()
+    out_as_given = Path(os.path.abspath(path))
     for inp in inputs:
         if inp is None:
             continue
         p = Path(inp).resolve()
-        if _is_within(p, out):
+        # also as given, links not followed: a link inside the output folder would go with it
+        if _is_within(p, out) or _is_within(Path(os.path.abspath(inp)), out_as_given):
             raise InputError(f"the output is, or holds, an input of this command ({inp}); choose another "
                              "output", source=str(path))
         if not inside_ok and _is_within(out, p) and p.is_dir():

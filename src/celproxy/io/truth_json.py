@@ -16,7 +16,9 @@ __all__ = ["FORMAT", "truth_to_dict", "read_truth", "write_truth"]
 FORMAT = "celproxy.truth"
 
 
-def truth_to_dict(scene, clip: str) -> dict[str, Any]:
+def truth_to_dict(scene, clip: str, first_frame: int = 0) -> dict[str, Any]:
+    """``first_frame``: the file frame that the clip's frame 0 is (1 where a reference pose was dropped):
+    ``clip_frames`` are the file's frame numbers."""
     return {
         "format": FORMAT,
         "version": 1,
@@ -24,15 +26,15 @@ def truth_to_dict(scene, clip: str) -> dict[str, Any]:
         "fps": scene.drawing.fps,
         "view": {"azimuth": scene.view[0], "elevation": scene.view[1], "world_azimuth": scene.world_azimuth},
         "markers": list(scene.drawing.markers),
-        "clip_frames": np.round(scene.clip_frames, 4).tolist(),
+        "clip_frames": np.round(scene.clip_frames + first_frame, 4).tolist(),
         "points3d": np.round(scene.points3d, 6).tolist(),
         "depth": np.round(scene.depth, 6).tolist(),
         "radii": {k: list(v) for k, v in scene.radii.items()},
     }
 
 
-def write_truth(scene, clip: str, path: str | os.PathLike) -> None:
-    atomic_write_json(path, truth_to_dict(scene, clip))
+def write_truth(scene, clip: str, path: str | os.PathLike, first_frame: int = 0) -> None:
+    atomic_write_json(path, truth_to_dict(scene, clip, first_frame))
 
 
 def read_truth(path: str | os.PathLike) -> dict[str, Any]:
