@@ -92,7 +92,7 @@ __all__ = [
 # --------------------------------------------------------------------------------------------
 
 _SIDE_WORDS = {"l": "l", "left": "l", "r": "r", "right": "r"}
-_PREFIX = re.compile(r"^(?:def[-_.]|bip0*1(?:[ _]|$)|cc_base_)", re.IGNORECASE)
+_PREFIX = re.compile(r"^(?:def[-_.]|bip0*1(?:[ _]|$)|cc_base_|mixamorig\d*_)", re.IGNORECASE)
 
 #: Per limb marker (without its ``l_``/``r_``): ``{part: rank}`` or ``{(part, number): rank}``
 #: (lower rank is better; a number pins the joint's first number, e.g. ``Index1``).
