@@ -225,8 +225,8 @@ def markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str, 
     rotation for one, Kabsch for several); below a branching one (a pelvis with its hips and spine, a
     chest with its shoulders and neck), the first joint on each child's own path (a hip joint, a
     clavicle) also turns, to aim that child at its marker, alternating ``rounds`` times with the
-    branching joint's turn (after the first, a fit to positions: :func:`_turn_to_reach`). Each frame's rotations are its own: computed in blocks of frames
-    (celproxy.core.blocks).
+    branching joint's turn (after the first, a fit to positions: :func:`_turn_to_reach`). Each frame's
+    rotations are its own: computed in blocks of frames (celproxy.core.blocks).
     """
     F, J = base.rotations.shape[:2]
     rot, pos = base.rotations.copy(), np.empty((F, J, 3))
@@ -260,19 +260,19 @@ def _branch_bones(parents: np.ndarray, joint_of: dict[int, int]) -> list[tuple[i
     return out
 
 
-def _turn_to_reach(v: np.ndarray, u: np.ndarray, roots: list[tuple[np.ndarray, np.ndarray]], which: list[int],
-                   rot: np.ndarray, pairs: list[tuple[int, int]], below) -> np.ndarray:
-    """(F, 3, 3) the world-frame turn at a branching joint j (least squares on positions, j fixed): v, u
-    (F, K, 3) its children's joints and markers relative to j; for the aimed children (``which``, their
-    first own joint a and marker joint c in ``pairs``, ``roots`` each (a − j, orientation of a's
-    parent)), a's point instead: it is carried to c's marker minus the chain's length from a to c
-    along the line from a, where that chain reaches the marker whatever the aim."""
+def _turn_to_reach(v: np.ndarray, u: np.ndarray, aimed: list[tuple[int, np.ndarray, np.ndarray]]) -> np.ndarray:
+    """(F, 3, 3) the world-frame turn at a branching joint j, least squares on positions about j.
+
+    v, u : (F, K, 3) its children's joints and markers, relative to j. aimed : for each child k whose
+    first own joint a is aimed, (k, a − j (F, 3), the chain's length from a to the child (F,)): a is
+    carried instead to the point on the line from it to the marker that lies that length short of the
+    marker, from where the aimed chain reaches it.
+    """
     pts, tgt = v.copy(), u.copy()
-    for (d, Ga), k, (a, c) in zip(roots, which, pairs):
-        reach = np.linalg.norm(below(a, c, Ga @ rot[:, a]), axis=-1, keepdims=True)
+    for k, d, reach in aimed:
         line = u[:, k] - d
         pts[:, k] = d
-        tgt[:, k] = u[:, k] - reach * line / np.maximum(np.linalg.norm(line, axis=-1, keepdims=True), 1e-12)
+        tgt[:, k] = u[:, k] - reach[:, None] * line / np.maximum(np.linalg.norm(line, axis=-1, keepdims=True), 1e-12)
     return nearest_rotation(np.swapaxes(pts, -1, -2) @ tgt).swapaxes(-1, -2)
 
 
@@ -389,9 +389,14 @@ def _markers_to_motion(base: Motion, profile: ResolvedProfile, names: tuple[str,
                 # each other child onto its marker: each chain's reach from a is fixed by the rig, so
                 # directions alone can leave a chest turned where no clavicle reaches its shoulder
                 # (measured on the prior x truth matrix: shoulders 5-8 cm off, 3-4 cm this way)
-                Q = _align(v, u) if r == 0 else _turn_to_reach(v, u, [chain(j, a, G @ rot[:, j]) for a, _ in local],
-                                                               [kids.index(c) for _, c in local], rot,
-                                                               [(a, c) for a, c in local], below)
+                if r == 0:
+                    Q = _align(v, u)
+                else:
+                    aimed = []
+                    for a, c in local:
+                        d, Ga = chain(j, a, G @ rot[:, j])
+                        aimed.append((kids.index(c), d, np.linalg.norm(below(a, c, Ga @ rot[:, a]), axis=-1)))
+                    Q = _turn_to_reach(v, u, aimed)
                 rot[:, j] = np.swapaxes(G, -1, -2) @ Q @ G @ rot[:, j]
                 for a, c in local:  # each child aimed from where j's turn puts the joint a
                     d, Ga = chain(j, a, G @ rot[:, j])
