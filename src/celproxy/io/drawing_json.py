@@ -280,7 +280,11 @@ def _changed_since_written(path: Path) -> str | None:
         return "cannot be read as JSON"
     if not isinstance(doc, dict) or "checksum" not in doc:
         return "has no checksum: celproxy did not write it (or a celproxy before 2026-12)"
-    if doc["checksum"] != _digest(doc):
+    try:
+        same = doc["checksum"] == _digest(doc)
+    except ValueError:  # NaN or infinity written by hand: celproxy writes none
+        same = False
+    if not same:
         return "was changed since celproxy wrote it (its checksum does not match)"
     return None
 
