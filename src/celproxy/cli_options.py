@@ -18,6 +18,21 @@ from .synth import SynthOptions
 __all__ = ["PathArg", "options", "output_option", "MARKERS_MAP", "FIT", "IMPORT", "SYNTH", "SIMULATE", "LEVELS", "BATCH", "EVALUATE", "FIND_PRIOR", "PROPAGATE", "PREVIEW", "Group"]
 
 PathArg = click.Path(path_type=Path)
+
+
+class _Finite(click.ParamType):
+    """A float that is finite: click's FLOAT takes "nan" and "inf", which no focal length or view is."""
+
+    name = "number"
+
+    def convert(self, value, param, ctx):
+        v = click.FLOAT.convert(value, param, ctx)
+        if v != v or v in (float("inf"), float("-inf")):
+            self.fail(f"expected a finite number, found {value!r}", param, ctx)
+        return v
+
+
+FINITE = _Finite()
 _SYNTH = SynthOptions()
 
 
@@ -41,10 +56,10 @@ def output_option(default: Path | None = None):
 MARKERS_MAP = click.option("--markers-map", type=PathArg, help="JSON/YAML {marker: joint} overrides for the rig.")
 FOCAL_HELP = f"Focal length for camera estimation, pixels (default {DEFAULT_FOCAL_FACTOR:g} × width)."
 FIT = options(
-    click.option("--view", nargs=2, type=float, metavar="AZ EL", help="The artist's view relative to the character (degrees); searched when not given."),
+    click.option("--view", nargs=2, type=FINITE, metavar="AZ EL", help="The artist's view relative to the character (degrees); searched when not given."),
     click.option("--camera", "camera_path", type=PathArg, help="A known camera (celproxy.camera): the prior is registered under it; else a camera is estimated."),
-    click.option("--focal", type=float, help=FOCAL_HELP),
-    click.option("--height", type=float, metavar="METRES",
+    click.option("--focal", type=FINITE, help=FOCAL_HELP),
+    click.option("--height", type=FINITE, metavar="METRES",
                  help="The drawn character's standing height: the prior is scaled to it (else it keeps its actor's size, "
                       "which sets every depth when the camera is estimated)."),
     click.option("--band", type=int, help="Sakoe-Chiba band of the time warp, drawn frames."),
@@ -58,12 +73,12 @@ FIT = options(
 
 IMPORT = options(
     click.option("-o", "--output", type=PathArg, required=True, help="The drawing file to write."),
-    click.option("--fps", type=float, help="Drawing frame rate (default: the format's usual rate)."),
+    click.option("--fps", type=FINITE, help="Drawing frame rate (default: the format's usual rate)."),
     click.option("--image-size", nargs=2, type=int, metavar="W H", help="Image size, when the source has none."),
     click.option("--layout", type=click.Choice(["auto", "body25", "body25b", "coco18"]), help="OpenPose keypoint layout (default: auto)."),
-    click.option("--min-confidence", type=float, help="OpenPose: keypoints below this confidence are not visible."),
+    click.option("--min-confidence", type=FINITE, help="OpenPose: keypoints below this confidence are not visible."),
     click.option("--images-dir", type=PathArg, help="OpenPose, Label Studio: folder of the frames' images."),
-    click.option("--merge-distance", type=float, help="OpenPose: merge a second detection within this fraction of the person's size."),
+    click.option("--merge-distance", type=FINITE, help="OpenPose: merge a second detection within this fraction of the person's size."),
     click.option("--occluded", type=click.Choice(["keep", "drop"]), help="COCO, CVAT: keep or drop keypoints labelled occluded."),
     click.option("--category", help="COCO: the keypoint category (name or id) when the file has several."),
     click.option("--order", type=click.Choice(["auto", "list", "file"]), help="CharacterGAN: frames in the order of animation_list.txt (auto: when there is one) or of the file names."),
@@ -71,18 +86,18 @@ IMPORT = options(
 )
 
 SYNTH = options(
-    click.option("--view", nargs=2, type=float, default=(_SYNTH.azimuth, _SYNTH.elevation), show_default=True, metavar="AZ EL",
+    click.option("--view", nargs=2, type=FINITE, default=(_SYNTH.azimuth, _SYNTH.elevation), show_default=True, metavar="AZ EL",
                   help="Degrees, relative to the character: azimuth 0 front, 90 its left side; elevation looks down."),
     output_option(),
-    click.option("--fps", type=float, default=_SYNTH.fps, show_default=True, help="Drawing frame rate."),
+    click.option("--fps", type=FINITE, default=_SYNTH.fps, show_default=True, help="Drawing frame rate."),
     click.option("--twos", "on_twos", is_flag=True, help="Animate on twos: hold each drawing two frames."),
-    click.option("--start", type=float, default=_SYNTH.start, show_default=True, help="Seconds into the clip."),
-    click.option("--duration", type=float, help="Seconds to draw (default: to the end)."),
+    click.option("--start", type=FINITE, default=_SYNTH.start, show_default=True, help="Seconds into the clip."),
+    click.option("--duration", type=FINITE, help="Seconds to draw (default: to the end)."),
     click.option("--size", "image_size", nargs=2, type=int, default=_SYNTH.image_size, show_default=True, metavar="W H", help="Image size, pixels."),
-    click.option("--focal", type=float, help=f"Focal length, pixels (default {DEFAULT_FOCAL_FACTOR:g} × width)."),
+    click.option("--focal", type=FINITE, help=f"Focal length, pixels (default {DEFAULT_FOCAL_FACTOR:g} × width)."),
     click.option("--tracking", is_flag=True, help="The camera follows the character."),
-    click.option("--noise", "noise_px", type=float, default=_SYNTH.noise_px, show_default=True, help="Marker noise, pixels (std)."),
-    click.option("--squash", type=float, default=_SYNTH.squash, show_default=True, help="Squash and stretch of limbs, fraction (0.2 = ±20%)."),
+    click.option("--noise", "noise_px", type=FINITE, default=_SYNTH.noise_px, show_default=True, help="Marker noise, pixels (std)."),
+    click.option("--squash", type=FINITE, default=_SYNTH.squash, show_default=True, help="Squash and stretch of limbs, fraction (0.2 = ±20%)."),
     click.option("--seed", type=int, default=_SYNTH.seed, show_default=True, help="Random seed."),
     MARKERS_MAP,
 )
@@ -158,8 +173,8 @@ PROPAGATE = options(
     click.option("--keyframes", metavar="0,8,16", help="The annotated frames to start from (default: every frame with all of its markers)."),
     click.option("--method", type=click.Choice(["interpolation", "prior", "prior+tracking"]), default="prior+tracking", show_default=True,
                  help="interpolation: between keyframes; prior: the fitted prior displaced onto the keyframes; prior+tracking: refined in the images."),
-    click.option("--view", nargs=2, type=float, metavar="AZ EL", help="The artist's view relative to the character (degrees); searched when not given."),
-    click.option("--focal", type=float, help=FOCAL_HELP),
+    click.option("--view", nargs=2, type=FINITE, metavar="AZ EL", help="The artist's view relative to the character (degrees); searched when not given."),
+    click.option("--focal", type=FINITE, help=FOCAL_HELP),
     MARKERS_MAP,
     click.option("--weight", "weights", multiple=True, metavar="SECTION.NAME=VALUE", help="Override a weight of celproxy.config (e.g. suggest.lk_window=31)."),
     click.option("-o", "--output", type=PathArg, required=True, help="The drawing file to write (with the suggestions)."),

@@ -426,6 +426,9 @@ class CompositeSettings:
     paper_border: float = 0.02
     paper_min: float = 0.5
     paper_max_spread: float = 0.06
+    #: pixels: composite refuses a drawing whose markers lie farther than this (median) from the proxy's
+    #: attachment points in the image (level 1 puts them on the drawn markers: another shot's drawing)
+    same_drawing_px: float = 2.0
 
 
 COMPOSITE_SETTINGS = CompositeSettings()

@@ -184,3 +184,46 @@ def test_a_killed_worker_leaves_no_half_written_shot(material, tmp_path):
         else:
             assert not (out / name).exists()
     assert sum(v == "ok" for v in status.values()) >= 3
+
+
+@pytest.mark.parametrize("body, field, why", [
+    ('levels = ["points", "volumez"]', "levels", "unknown level"),
+    ('weights = ["camera.smoothnes=5"]', "weights", "expected SECTION.NAME=VALUE"),
+    ('prior_range = "400:100"', "prior_range", "fewer than two frames"),
+    ("focal = nan", "focal", "finite number"),
+    ('camera = "side/camera.json"\nview = [10.0, 0.0]', "view", "not both"),
+    ('simulate = { recipe = "skirtt" }', "simulate.recipe", "unknown recipe"),
+])
+def test_a_value_a_worker_would_refuse_is_refused_before_any_work(material, tmp_path, body, field, why):
+    """Every value a shot's solve or simulation would refuse on a worker (after a cluster started and
+    other shots ran) is refused in one line naming the shot list and shot[i].FIELD, before any work."""
+    bad = material / "bad_value.toml"
+    bad.write_text(f'[[shot]]\nname = "a"\ndrawing = "side/drawing.json"\nprior = "prior.bvh"\n{body}\n')
+    with pytest.raises(InputError, match=why) as err:
+        run_batch(bad, tmp_path / "o")
+    assert err.value.field == f"shot[0].{field}" and err.value.source == str(bad)
+    assert not (tmp_path / "o").exists()
+
+
+def test_shot_entries_that_are_not_tables_and_reserved_names(material, tmp_path):
+    for text, match in (("shot = [1, 2]\n", r"expected a \[\[shot\]\] table"),
+                        ('[[shot]]\nname = "batch.json"\ndrawing = "side/drawing.json"\nprior = "prior.bvh"\n',
+                         "the batch's own summary")):
+        (material / "odd.toml").write_text(text)
+        with pytest.raises(InputError, match=match):
+            run_batch(material / "odd.toml", tmp_path / "o")
+
+
+def test_a_shot_whose_outputs_were_removed_is_done_again(tmp_path):
+    """The skip checks the shot folder's own list of what celproxy wrote: a file removed since means the
+    shot is redone, not reported as skipped."""
+    from celproxy.commands.batch import SHOT_FILE, SHOT_FORMAT, _recorded
+    from celproxy.io.outdir import output_folder
+
+    with output_folder(tmp_path / "sh010") as tmp:
+        (tmp / "solve").mkdir()
+        (tmp / "solve" / "proxy.glb").write_bytes(b"glTF")
+        (tmp / SHOT_FILE).write_text(json.dumps({"format": SHOT_FORMAT, "status": "ok", "hash": "h"}))
+    assert _recorded(tmp_path, "sh010")["hash"] == "h"
+    (tmp_path / "sh010" / "solve" / "proxy.glb").unlink()
+    assert _recorded(tmp_path, "sh010") is None

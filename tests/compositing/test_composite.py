@@ -600,3 +600,22 @@ def test_white_border_keeps_white_paper():
     layer = drawing_layer(img)
     assert np.array_equal(np.asarray(layer.paper), np.ones(3, np.float32))
     np.testing.assert_allclose(layer.alpha, 1 - img / 255, atol=1e-6)
+
+
+def test_composite_refuses_another_shots_drawing(tmp_path, sample_dir):
+    """The attachment points lie on the drawn markers (level 1 is exact in the image): a drawing whose
+    markers lie elsewhere, however many frames it has and whatever its size, is not the one the proxy was
+    solved from."""
+    from dataclasses import replace
+
+    from celproxy.commands.composite import _drawn_marker_offset
+    from celproxy.commands.solve import run_solve
+    from celproxy.io.drawing_json import read_drawing
+    from celproxy.io.proxy_json import read_proxy
+
+    run_solve(sample_dir / "drawing.json", sample_dir / "prior_walk_06_01.bvh", tmp_path / "s", levels=("points",))
+    proxy = read_proxy(tmp_path / "s" / "proxy.json")
+    drawing = read_drawing(sample_dir / "drawing.json")
+    assert _drawn_marker_offset(drawing, proxy) < 1e-3
+    other = replace(drawing, points=drawing.points + [25.0, -10.0])
+    assert _drawn_marker_offset(other, proxy) > 20.0

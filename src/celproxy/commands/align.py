@@ -71,6 +71,8 @@ def run_align(drawing_path: Path, prior_path: Path, *, view=None, camera_path: P
     """
     from ..io.outdir import check_output_folder
 
+    if camera_path is not None and view is not None:
+        raise InputError("give --camera or --view, not both (a known camera fixes the view)", field="view")
     settings = weights if isinstance(weights, Settings) else parse_weights(weights)
     if drawing is None:
         drawing = read_drawing(drawing_path)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -30,7 +31,7 @@ from typing import Any
 
 from .. import __version__
 from ..config import COMMAND_DEFAULTS
-from ..errors import CelproxyError, InputError, describe_error
+from ..errors import CelproxyError, InputError, Interrupted, describe_error
 from ..io.shots import Shot, read_shots
 
 __all__ = ["ShotOutcome", "BatchResult", "shot_inputs", "shot_hash", "run_shot", "run_batch"]
@@ -41,7 +42,7 @@ SHOT_FORMAT = "celproxy.shot"
 
 @dataclass(frozen=True)
 class ShotOutcome:
-    """One shot's outcome: ``status`` ok, skipped or failed; ``error`` its one line; ``seconds`` its run
+    """One shot's outcome: ``status`` ok, skipped, failed or interrupted; ``error`` its one line; ``seconds`` its run
     (0 when skipped); ``figures`` from its report (reprojection, prior fit, warnings)."""
 
     name: str
@@ -68,6 +69,28 @@ class BatchResult:
 
     def count(self, status: str) -> int:
         return sum(s.status == status for s in self.shots)
+
+
+def check_shot_values(shot: Shot, shots_file: Path) -> None:
+    """Refuse (InputError naming the shot list and ``shot[i].FIELD``) the values that its solve or
+    simulation would refuse on a worker: the levels, the weights, the prior range, the recipe."""
+    from ..blender.recipes import available
+    from ..pipeline import LEVELS
+    from .options import parse_range, parse_weights
+
+    def refuse(key: str, exc: InputError | None = None, message: str | None = None):
+        raise InputError(message or exc.message, source=str(shots_file), field=f"{shot.where}.{key}")
+
+    bad = [lv for lv in shot.levels if lv not in LEVELS]
+    if bad or not shot.levels:
+        refuse("levels", message=f"unknown level(s) {', '.join(bad) or '(none)'}; expected {', '.join(LEVELS)}")
+    for key, check in (("weights", lambda: parse_weights(shot.weights)), ("prior_range", lambda: parse_range(shot.prior_range))):
+        try:
+            check()
+        except InputError as exc:
+            refuse(key, exc)
+    if shot.simulate is not None and shot.simulate.recipe not in available():
+        refuse("simulate.recipe", message=f"unknown recipe {shot.simulate.recipe!r}; recipes: {', '.join(available())}")
 
 
 def shot_inputs(shot: Shot) -> list[Path]:
@@ -110,7 +133,13 @@ def _recorded(out_dir: Path, name: str) -> dict | None:
         doc = json.loads(p.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    return doc if isinstance(doc, dict) and doc.get("format") == SHOT_FORMAT else None
+    if not isinstance(doc, dict) or doc.get("format") != SHOT_FORMAT:
+        return None
+    from ..io.outdir import missing_files
+
+    if missing_files(out_dir / name):  # an output removed since: the shot is done again
+        return None
+    return doc
 
 
 def _figures(report: dict) -> dict:
@@ -191,7 +220,6 @@ def run_batch(shots_file: str | os.PathLike, out_dir: str | os.PathLike, *, sche
     ``LocalCluster`` of ``workers`` processes, one thread each. ``progress(done, total)`` is called as
     shots finish.
     """
-    from ..io.atomic import atomic_write_json, atomic_write_text
     from ..io.outdir import check_not_input
 
     t0 = time.perf_counter()
@@ -205,6 +233,8 @@ def run_batch(shots_file: str | os.PathLike, out_dir: str | os.PathLike, *, sche
     outcomes: dict[str, ShotOutcome] = {}
     todo: list[tuple[Shot, str]] = []
     check_not_input(out_dir, [shots_file])
+    for shot in shots:  # the values a worker would refuse, refused here before any work, naming the field
+        check_shot_values(shot, shots_file)
     for shot in shots:  # the client's part: hash, skip, or fail before any work
         try:
             inputs = shot_inputs(shot)
@@ -231,6 +261,8 @@ def run_batch(shots_file: str | os.PathLike, out_dir: str | os.PathLike, *, sche
         out_dir.mkdir(parents=True, exist_ok=True)
         from dask.distributed import Client, LocalCluster, as_completed
 
+        before = {p.name for p in out_dir.iterdir()}
+        interrupted = False
         cluster = None if scheduler else LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                                       dashboard_address=None)
         try:
@@ -247,11 +279,35 @@ def run_batch(shots_file: str | os.PathLike, out_dir: str | os.PathLike, *, sche
                     done += 1
                     if progress:
                         progress(done, len(shots))
+        except (Interrupted, KeyboardInterrupt):  # Ctrl-C, SIGTERM: what finished summarised, the rest interrupted
+            interrupted = True
+            for shot, _ in todo:
+                outcomes.setdefault(shot.name, ShotOutcome(shot.name, "interrupted", 0.0, "the batch was interrupted"))
+            raise
         finally:
             if cluster is not None:
-                cluster.close()
+                cluster.close()  # its workers are stopped (killed after a grace period) ...
+                # ... so the temporary folders this run's shots were writing are nobody's now: removed (a shot
+                # outside them is whole or untouched, output_folder's promise)
+                names = [shot.name for shot, _ in todo]
+                for p in out_dir.iterdir():
+                    if (p.name not in before and p.is_dir() and not p.is_symlink()
+                            and any(p.name.startswith(f".{n}.") for n in names)):
+                        shutil.rmtree(p, ignore_errors=True)
+            if interrupted:
+                _write_summary(out_dir, shots_file, [outcomes[s.name] for s in shots], time.perf_counter() - t0,
+                               shots)
     ordered = [outcomes[s.name] for s in shots]
     seconds = time.perf_counter() - t0
+    leftovers = _write_summary(out_dir, shots_file, ordered, seconds, shots)
+    return BatchResult(tuple(ordered), seconds, (out_dir / "batch.json", out_dir / "batch.md"), tuple(leftovers))
+
+
+def _write_summary(out_dir: Path, shots_file: Path, ordered: list[ShotOutcome], seconds: float,
+                   shots: tuple[Shot, ...]) -> list[str]:
+    """batch.json and batch.md (atomically); returns the leftover temporary folders of killed runs."""
+    from ..io.atomic import atomic_write_json, atomic_write_text
+
     out_dir.mkdir(parents=True, exist_ok=True)
     leftovers = sorted(p.name for p in out_dir.iterdir()
                        if p.is_dir() and p.name.startswith(".") and any(p.name.startswith(f".{s.name}.") for s in shots))
@@ -259,4 +315,4 @@ def run_batch(shots_file: str | os.PathLike, out_dir: str | os.PathLike, *, sche
         "format": "celproxy.batch", "version": 1, "shots_file": str(shots_file), "celproxy": __version__,
         "seconds": seconds, "shots": [o.to_dict() for o in ordered], "leftover_temporary_folders": leftovers})
     atomic_write_text(out_dir / "batch.md", _summary_md(ordered, seconds, shots_file))
-    return BatchResult(tuple(ordered), seconds, (out_dir / "batch.json", out_dir / "batch.md"), tuple(leftovers))
+    return leftovers

@@ -59,6 +59,19 @@ class CompositeResult:
     notes: tuple[str, ...] = ()
 
 
+def _drawn_marker_offset(drawing, proxy) -> float:
+    """Median distance (px) between the drawing's markers and the proxy's attachment points projected
+    through the proxy's cameras, over the markers both have (0 when none are shared)."""
+    shared = [m for m in proxy.markers if m in drawing.markers]
+    if not shared:
+        return 0.0
+    P = proxy.points[:, [proxy.markers.index(m) for m in shared]]
+    uv = proxy.camera.frames(proxy.n_frames).project(P)
+    d = np.linalg.norm(uv - drawing.points[:, [drawing.markers.index(m) for m in shared]], axis=-1)
+    d = d[np.isfinite(d)]
+    return float(np.median(d)) if d.size else 0.0
+
+
 def _validate(drawing_path: Path, sim_dir: Path, out_dir: Path):
     if not sim_dir.exists():
         raise InputError("the simulation folder does not exist (write it with `celproxy simulate`)", source=str(sim_dir))
@@ -81,6 +94,12 @@ def _validate(drawing_path: Path, sim_dir: Path, out_dir: Path):
     if tuple(proxy.image_size) != (w, h):
         raise InputError(f"the proxy is for {proxy.image_size[0]}x{proxy.image_size[1]} images but the drawing is {w}x{h}",
                          source=sim.proxy, field="image_size")
+    # the attachment points lie on the drawn markers (level 1 is exact in the image): a drawing whose markers
+    # lie elsewhere is another shot's, however many frames it has
+    off = _drawn_marker_offset(drawing, proxy)
+    if off > COMPOSITE_SETTINGS.same_drawing_px:
+        raise InputError(f"this is not the drawing the proxy {sim.proxy} was solved from: its markers lie {off:.0f} px "
+                         "(median) from the proxy's attachment points", source=str(drawing_path), field="points")
     for k, fr in enumerate(sim.frames):
         if fr.frame >= drawing.n_frames:
             raise InputError(f"frame index {fr.frame} is outside the drawing {drawing_path}, which has "

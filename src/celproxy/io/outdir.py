@@ -31,7 +31,7 @@ from ..config import OUTPUT_RULES
 from ..errors import InputError
 from .atomic import umask_mode
 
-__all__ = ["output_folder", "check_output_folder", "check_not_input", "foreign_files", "MARKER_FILE", "lock_path"]
+__all__ = ["output_folder", "check_output_folder", "check_not_input", "foreign_files", "missing_files", "MARKER_FILE", "lock_path"]
 
 MARKER_FILE = ".celproxy-output"
 _MARKER_FORMAT = "celproxy.output"
@@ -73,6 +73,12 @@ def _files_under(folder: Path) -> list[str]:
             if rel != MARKER_FILE:
                 out.append(rel)
     return sorted(out)
+
+
+def missing_files(path: str | os.PathLike) -> list[str]:
+    """The files celproxy wrote into the folder ``path`` (its marker's list) that are no longer there."""
+    written = _manifest(Path(path)) or set()
+    return sorted(f for f in written if f != "*" and not (Path(path) / f).exists())
 
 
 def foreign_files(path: str | os.PathLike) -> list[str]:

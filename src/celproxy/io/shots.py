@@ -13,6 +13,7 @@ drawing; needs ``simulate``).
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import tomllib
@@ -30,6 +31,8 @@ SHOT_KEYS = ("name", "drawing", "prior", "camera", "view", "focal", "height", "l
              "composite")
 _SIMULATE_KEYS = ("recipe", "samples", "resolution")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
+#: shot names that are the batch's own files in the output folder
+RESERVED_NAMES = ("batch.json", "batch.md")
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,8 @@ def _number(value, src: str, where: str, kind=float, low=None):
     if isinstance(value, bool) or not isinstance(value, (int, float)) or (kind is int and not isinstance(value, int)):
         raise InputError(f"expected {'a whole number' if kind is int else 'a number'}, found {value!r}", source=src,
                          field=where)
+    if not math.isfinite(value):  # TOML has nan and inf
+        raise InputError(f"expected a finite number, found {value!r}", source=src, field=where)
     if low is not None and value < low:
         raise InputError(f"expected at least {low}, found {value!r}", source=src, field=where)
     return kind(value)
@@ -98,6 +103,12 @@ def _shot(entry: dict, defaults: dict, base: Path, src: str, where: str) -> Shot
     if not isinstance(name, str) or not _NAME.match(name):
         raise InputError(f"expected a folder name of letters, digits, '-', '_' and '.', found {name!r}", source=src,
                          field=f"{where}.name")
+    if name.lower() in RESERVED_NAMES:
+        raise InputError(f"{name!r} is the name of the batch's own summary; choose another", source=src,
+                         field=f"{where}.name")
+    if d.get("camera") is not None and d.get("view") is not None:
+        raise InputError("give a camera or a view, not both (a known camera fixes the view)", source=src,
+                         field=f"{where}.view")
     view = d.get("view")
     if view is not None:
         if not isinstance(view, list) or len(view) != 2:
@@ -158,6 +169,9 @@ def read_shots(path: str | os.PathLike) -> tuple[Shot, ...]:
     if not isinstance(entries, list) or not entries:
         raise InputError("no [[shot]] tables", source=src, field="shot")
     base = p.parent.absolute()
+    for i, e in enumerate(entries):
+        if not isinstance(e, dict):
+            raise InputError(f"expected a [[shot]] table, found {e!r}"[:120], source=src, field=f"shot[{i}]")
     shots = tuple(_shot(e, defaults, base, src, f"shot[{i}]") for i, e in enumerate(entries))
     seen: dict[str, str] = {}
     for s in shots:
