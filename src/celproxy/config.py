@@ -479,6 +479,9 @@ class InputLimits:
     min_fps: float = 1.0 / 60.0
     #: Pixels of an image side: 1..max_image_side.
     max_image_side: int = 65536
+    #: Pixels of an image celproxy decodes (Pillow's decompression-bomb guard at this size): 100 MP, a
+    #: 12,000 x 8,000 scan (4.5 GB to solve a 6000 x 4500 sequence, measured)
+    max_image_pixels: int = 100_000_000
     #: Metres of any coordinate in a proxy, camera or clip (a km-sized scene is a unit mistake).
     max_coordinate_m: float = 1.0e5
     #: Pixels of a camera's intrinsics (focal length, principal point): a 65,536 px image with a long lens.

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from .core.images import as_float_image, over_white
 from .core.markers import LIMBS
 
 __all__ = ["ERROR_BANDS_PX", "capsule_outline", "preview_frame"]
@@ -72,7 +73,11 @@ def preview_frame(image, names, drawn, points, camera, volumes=(), skeleton=None
     ax.axis("off")
     w, h = camera.image_size
     if image is not None:
-        ax.imshow(image, cmap="gray" if np.ndim(image) == 2 else None, extent=(-0.5, w - 0.5, h - 0.5, -0.5))
+        # as the numeric code reads it (any bit depth, alpha over white), shown at its true values
+        shown = over_white(as_float_image(image))
+        shown = shown[..., 0] if shown.shape[2] == 1 else shown
+        ax.imshow(shown, cmap="gray" if shown.ndim == 2 else None, vmin=0.0, vmax=1.0,
+                  extent=(-0.5, w - 0.5, h - 0.5, -0.5))
     for name, start, end, radius in volumes:
         if start in idx and end in idx:
             a, b = idx[start], idx[end]

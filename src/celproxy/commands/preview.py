@@ -85,7 +85,8 @@ def run_preview(solve_dir: str | os.PathLike, out_dir: str | os.PathLike, *, dra
     with output_folder(out_dir, inputs=inputs, force=force) as tmp:
         pictures = []
         for i in range(F):
-            image = None if seq.images[i] is None else read_image(seq.images[i], source=str(drawing), frame=i)
+            image = None if seq.images[i] is None else read_image(seq.images[i], source=str(drawing), frame=i,
+                                                                   size=seq.image_size)
             one = Camera(cam.K[i:i + 1], cam.R[i:i + 1], cam.t[i:i + 1], cam.image_size)
             vols = [(v.name, v.start, v.end, v.radius[i]) for v in proxy.volumes]
             pic = preview_frame(image, names, drawn[i], proxy.points[i], one, vols,

@@ -78,9 +78,13 @@ def run_solve(drawing_path: Path, prior_path: Path, output: Path, *, view=None, 
     al, clip, rel = run.alignment, run.clip, run.relative_view
     images = masks = None
     if "volumes" in levels:
-        images = read_frame_images(drawing.images, source=str(drawing_path), field="image")
-        masks = [None if m is None else (m[..., 0] if m.ndim == 3 else m) > 0
-                 for m in read_frame_images(drawing.segmentations, source=str(drawing_path), field="segmentation")]
+        from ..compositing.depth import figure_from_segmentation
+
+        images = read_frame_images(drawing.images, source=str(drawing_path), field="image", size=drawing.image_size)
+        # a mask read as composite reads it: its alpha, else what is not its black or white background
+        masks = [None if m is None else figure_from_segmentation(m)
+                 for m in read_frame_images(drawing.segmentations, source=str(drawing_path), field="segmentation",
+                                            size=drawing.image_size)]
     skel_kw = {}
     if "skeleton" in levels:
         cols = [clip.profile.markers.index(m) for m in al.markers]

@@ -101,6 +101,14 @@ def _is_within(a: Path, b: Path) -> bool:
     return a == b or b in a.parents
 
 
+def _resolved(path: str | os.PathLike) -> Path:
+    """``path`` with its links followed; as given (absolute) where they loop."""
+    try:
+        return Path(path).resolve()
+    except (OSError, RuntimeError):
+        return Path(os.path.abspath(path))
+
+
 def check_not_input(path: str | os.PathLike, inputs: Iterable[str | os.PathLike | None], *,
                     inside_ok: bool = False) -> None:
     """Refuse an output folder that is, contains or lies inside one of ``inputs``.
@@ -113,12 +121,12 @@ def check_not_input(path: str | os.PathLike, inputs: Iterable[str | os.PathLike 
     InputError
         Naming the output folder and the input it would touch.
     """
-    out = Path(path).resolve()
+    out = _resolved(path)
     out_as_given = Path(os.path.abspath(path))
     for inp in inputs:
         if inp is None:
             continue
-        p = Path(inp).resolve()
+        p = _resolved(inp)
         # also as given, links not followed: a link inside the output folder would go with it
         if _is_within(p, out) or _is_within(Path(os.path.abspath(inp)), out_as_given):
             raise InputError(f"the output is, or holds, an input of this command ({inp}); choose another "
