@@ -28,6 +28,7 @@ def _open(path, source, frame, field):
 
     from PIL import Image, ImageOps
 
+    default = Image.MAX_IMAGE_PIXELS  # Pillow's module-wide guard: set for this read only
     Image.MAX_IMAGE_PIXELS = INPUT_LIMITS.max_image_pixels
     try:
         with warnings.catch_warnings():
@@ -36,14 +37,13 @@ def _open(path, source, frame, field):
             im.load()
     except (Image.DecompressionBombError, Image.DecompressionBombWarning):
         Image.MAX_IMAGE_PIXELS = None  # the header only, for the message
-        try:
-            with Image.open(path) as head:
-                w, h = head.size
-        finally:
-            Image.MAX_IMAGE_PIXELS = INPUT_LIMITS.max_image_pixels
+        with Image.open(path) as head:
+            w, h = head.size
         raise InputError(f"the image is {w}x{h} pixels ({w * h / 1e6:.0f} MP); celproxy reads images of up to "
                          f"{INPUT_LIMITS.max_image_pixels / 1e6:.0f} MP", source=source or str(path), frame=frame,
                          field=field) from None
+    finally:
+        Image.MAX_IMAGE_PIXELS = default
     if im.getexif().get(0x0112, 1) != 1:  # Orientation
         upright = ImageOps.exif_transpose(im)
         im.close()
