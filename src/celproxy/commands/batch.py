@@ -291,8 +291,9 @@ def run_batch(shots_file: str | os.PathLike, out_dir: str | os.PathLike, *, sche
                 # outside them is whole or untouched, output_folder's promise)
                 names = [shot.name for shot, _ in todo]
                 for p in out_dir.iterdir():
+                    # (not a ".NAME.old." folder: the earlier output, moved aside during a replace)
                     if (p.name not in before and p.is_dir() and not p.is_symlink()
-                            and any(p.name.startswith(f".{n}.") for n in names)):
+                            and any(p.name.startswith(f".{n}.") and not p.name.startswith(f".{n}.old.") for n in names)):
                         shutil.rmtree(p, ignore_errors=True)
             if interrupted:
                 _write_summary(out_dir, shots_file, [outcomes[s.name] for s in shots], time.perf_counter() - t0,
