@@ -75,16 +75,14 @@ def check_shot_values(shot: Shot, shots_file: Path) -> None:
     """Refuse (InputError naming the shot list and ``shot[i].FIELD``) the values that its solve or
     simulation would refuse on a worker: the levels, the weights, the prior range, the recipe."""
     from ..blender.recipes import available
-    from ..pipeline import LEVELS
+    from ..pipeline import check_levels
     from .options import parse_range, parse_weights
 
     def refuse(key: str, exc: InputError | None = None, message: str | None = None):
         raise InputError(message or exc.message, source=str(shots_file), field=f"{shot.where}.{key}")
 
-    bad = [lv for lv in shot.levels if lv not in LEVELS]
-    if bad or not shot.levels:
-        refuse("levels", message=f"unknown level(s) {', '.join(bad) or '(none)'}; expected {', '.join(LEVELS)}")
-    for key, check in (("weights", lambda: parse_weights(shot.weights)), ("prior_range", lambda: parse_range(shot.prior_range))):
+    for key, check in (("levels", lambda: check_levels(shot.levels)), ("weights", lambda: parse_weights(shot.weights)),
+                       ("prior_range", lambda: parse_range(shot.prior_range))):
         try:
             check()
         except InputError as exc:

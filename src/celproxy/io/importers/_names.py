@@ -15,7 +15,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 from ...core.markers import MARKERS
 
-__all__ = ["natural_key", "alias_marker", "table_lookup", "assign_markers"]
+__all__ = ["natural_key", "frame_order", "without_upload_prefix", "alias_marker", "table_lookup", "assign_markers"]
 
 #: A lookup turns a source name into (canonical marker, priority) or None; lower priority wins
 #: when two source names land on the same marker.
@@ -25,6 +25,24 @@ Lookup = Callable[[str], "tuple[str, int] | None"]
 def natural_key(text: str) -> tuple:
     """Sort key putting ``frame2`` before ``frame10`` (digit runs compare as numbers, case folded)."""
     return tuple((0, int(t), "") if t.isdigit() else (1, 0, t) for t in re.split(r"(\d+)", text.lower()) if t)
+
+
+#: Label Studio stores an upload as "<8 hex digits>-<the user's file name>"
+_UPLOAD = re.compile(r"^[0-9a-f]{8}-")
+
+
+def without_upload_prefix(name: str) -> str:
+    """``name`` without Label Studio's upload prefix (``"9f2c1a7e-0001.png"`` → ``"0001.png"``)."""
+    return _UPLOAD.sub("", name)
+
+
+def frame_order(names: Sequence[str]) -> list[int]:
+    """The indices of file ``names`` in frame order: natural order, by the user's part of the names when
+    every one carries Label Studio's upload prefix (the prefixes are random)."""
+    base = [n.replace("\\", "/").rsplit("/", 1)[-1] for n in names]
+    uploaded = bool(base) and all(_UPLOAD.match(n) for n in base)
+    keys = [natural_key(without_upload_prefix(b)) if uploaded else natural_key(n) for n, b in zip(names, base)]
+    return sorted(range(len(names)), key=keys.__getitem__)
 
 
 # Body parts without a side. Priority 0 = the part itself; 1 = a stand-in (the nose for the head).

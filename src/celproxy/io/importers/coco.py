@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 from pathlib import Path
 
 import numpy as np
@@ -24,13 +23,12 @@ import numpy as np
 from ...errors import InputError
 from ..jsonfile import as_number, load_json
 from ._common import ImportResult, absolute, check_fps, frame_list, make_result, resolve_image_size
-from ._names import alias_marker, assign_markers, natural_key
+from ._names import alias_marker, assign_markers, frame_order
 from .openpose import track_person
 
 __all__ = ["import_coco"]
 
 DEFAULT_FPS = 24.0
-_UPLOAD = re.compile(r"^[0-9a-f]{8}-")
 
 
 def _key(v) -> str:
@@ -74,11 +72,7 @@ def _images(doc: dict, source: str) -> tuple[list[dict], dict]:
     for i, im in enumerate(images):
         if not isinstance(im, dict) or not isinstance(im.get("file_name"), str) or "id" not in im:
             raise InputError("expected {id, file_name, width, height}", source=source, field=f"images[{i}]")
-    names = [os.path.basename(im["file_name"].replace("\\", "/")) for im in images]
-    # Label Studio stores uploads as "<8 hex digits>-<the user's file name>": frames go by the user's name
-    uploaded = all(_UPLOAD.match(n) for n in names)
-    images = sorted(images, key=lambda im: natural_key(_UPLOAD.sub("", os.path.basename(im["file_name"].replace("\\", "/")))
-                                                        if uploaded else im["file_name"]))
+    images = [images[k] for k in frame_order([im["file_name"] for im in images])]
     frame_of: dict = {}
     for f, im in enumerate(images):
         if _key(im["id"]) in frame_of:

@@ -21,7 +21,6 @@ with one label in one task are refused (one character per drawing).
 from __future__ import annotations
 
 import os
-import re
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
@@ -30,12 +29,11 @@ import numpy as np
 from ...errors import InputError
 from ..jsonfile import as_number, load_json
 from ._common import ImportResult, absolute, check_fps, frame_list, make_result, resolve_image_size
-from ._names import alias_marker, assign_markers, natural_key
+from ._names import alias_marker, assign_markers, frame_order, without_upload_prefix
 
 __all__ = ["import_label_studio"]
 
 DEFAULT_FPS = 24.0
-_UPLOAD = re.compile(r"^[0-9a-f]{8}-")
 
 
 def _image_ref(task: dict, minimal: bool) -> str | None:
@@ -110,8 +108,7 @@ def import_label_studio(
     minimal = not any("annotations" in t or "completions" in t or "data" in t for t in doc)
     refs = [_image_ref(t, minimal) for t in doc]
     names_of = [_file_name(r) or f"task {t.get('id', k)}" for k, (t, r) in enumerate(zip(doc, refs))]
-    uploaded = all(_UPLOAD.match(n) for n in names_of)
-    order = sorted(range(len(doc)), key=lambda k: natural_key(_UPLOAD.sub("", names_of[k]) if uploaded else names_of[k]))
+    order = frame_order(names_of)
 
     labels: list[str] = []
     points: list[dict[str, tuple[float, float]]] = []
@@ -160,7 +157,7 @@ def import_label_studio(
         name = _file_name(refs[k])
         found = None
         if name:
-            for cand in (folder / name, folder / _UPLOAD.sub("", name)):
+            for cand in (folder / name, folder / without_upload_prefix(name)):
                 if cand.is_file():
                     found = absolute(cand)
                     break
