@@ -22,6 +22,8 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from celproxy.commands.align import run_align
 from celproxy.config import SETTINGS
 from celproxy.io.drawing_json import allow_outside_images, write_drawing
@@ -38,8 +40,6 @@ def sample_truth() -> tuple[int, int, list[float]]:
     """The bundled sample (synthetic line art of CMU 12_01, whose limbs are drawn at known radii, outline
     centred on the contour): (limb-frames measured, limb-frames scanned, the scan's half-width over the
     true one at each measured end)."""
-    import numpy as np
-
     from celproxy.commands.demo import sample_dir
     from celproxy.core.markers import LIMBS
     from celproxy.io.camera_json import read_camera
@@ -90,6 +90,7 @@ def main() -> None:
     ap.add_argument("--data", type=Path, default=Path(__file__).resolve().parents[2] / "shared" / "data")
     args = ap.parse_args()
     print(f"{'drawing':36s} {'one-sided scan':>16s} {'baseline':>16s}")
+    chars = np.zeros((2, 2), int)  # (one-sided, baseline) × (measured, limb-frames) over char1-char4
     with tempfile.TemporaryDirectory() as tmp, allow_outside_images():
         for title, fmt, rel, opts in DRAWINGS:
             seq = IMPORTERS[fmt](args.data / rel, **opts).sequence
@@ -100,8 +101,11 @@ def main() -> None:
             print(f"{title:36s} {new[0]:4d}/{new[1]:<4d} {100 * new[0] / new[1]:4.0f}%  "
                   f"{old[0]:4d}/{old[1]:<4d} {100 * old[0] / old[1]:4.0f}%"
                   + (f"   (one-sided scan: {new[2]} more measured at one end, the other borrowed)" if new[2] else ""))
-    import numpy as np
-
+            if fmt == "animated-drawings":
+                chars += [new[:2], old[:2]]
+    # each AnimatedDrawings character is one frame of 9 limbs: the share is counted over the four together
+    print(f"{'AnimatedDrawings char1-char4 together':36s} {chars[0, 0]:4d}/{chars[0, 1]:<4d} "
+          f"{100 * chars[0, 0] / chars[0, 1]:4.0f}%  {chars[1, 0]:4d}/{chars[1, 1]:<4d} {100 * chars[1, 0] / chars[1, 1]:4.0f}%")
     from celproxy.evaluate.widths import hand_agreement, scan_hand_limbs
 
     agreement = hand_agreement(scan_hand_limbs(args.data))

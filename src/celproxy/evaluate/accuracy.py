@@ -186,6 +186,7 @@ def _run_case(case: Case, data_dir: str) -> dict:
         "prior": marker_errors(al.prior_points, cam, truth_c, drawn, pel),
         "level1": marker_errors(res.proxy.points, cam, truth_c, drawn, pel),
         "level3": marker_errors(res.skeleton.markers, cam, truth_c, drawn, pel),
+        "foot_slide": _foot_slide(res.skeleton, al.prior_points),
         "pca": {},
         "filled": int(res.proxy.filled.sum()),
         "warnings": list(res.warnings),
@@ -248,6 +249,19 @@ def _travel(al, clip, scene, dcols, names) -> dict:
     truth_root = scene.points3d[:, dcols[names.index("pelvis")]]
     return {"prior_travel": _path_length(root[:, [0, 2]]), "prior_turn": float(abs(turn)),
             "prior_span_s": (t1 - t0) / clip.motion.fps, "truth_travel": _path_length(truth_root[:, [0, 2]])}
+
+
+def _foot_slide(skeleton, prior_points: np.ndarray) -> dict | None:
+    """How far level 3's planted feet move per frame during the prior's contacts that the drawing
+    agrees with, beside the registered prior's own feet on the same frames (metres per frame:
+    :func:`celproxy.proxies.drawn_skeleton.foot_slide`); None without contacts."""
+    from ..proxies.drawn_skeleton import foot_slide
+
+    if skeleton.contacts is None:
+        return None
+    s, p = foot_slide(skeleton.markers, skeleton.contacts), foot_slide(prior_points, skeleton.contacts)
+    return {"pairs": int(s["pairs"]), "max": float(s["max"]), "mean": float(s["mean"]),
+            "prior_max": float(p["max"]), "prior_mean": float(p["mean"])}
 
 
 def _pca_row(err: dict, skeleton) -> dict:

@@ -39,6 +39,16 @@ def ms(x) -> str:
     return f"{x * 1e3:.1f} ms" if x < 1 else f"{x:.2f} s"
 
 
+def _planted(fs: dict | None) -> str:
+    """A sentence on level 3's planted feet (issue 16): how far they move per frame during the contacts,
+    beside the prior's own feet on those frames."""
+    if not fs or not fs["pairs"]:
+        return " No foot is planted here (no contact of the prior that the drawing agrees with)."
+    return (f" Its planted feet ({fs['pairs']} frame pairs within a contact) move {cm(fs['max'], 2)} cm per frame at "
+            f"most (mean {cm(fs['mean'], 2)}); the registered prior's feet on the same frames {cm(fs['prior_max'], 2)} "
+            f"cm at most (mean {cm(fs['prior_mean'], 2)}).")
+
+
 def table(headers: list[str], rows: list[list[str]]) -> list[str]:
     out = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
     out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
@@ -249,11 +259,12 @@ def _descriptor_section(S: Settings, depth: dict, figs: dict, summary: dict) -> 
         better = cu < pu and cl < pl
         L += [f"celproxy's level 3 (the drawing's proportions, every marker on its drawn ray, feet planted; "
               f"`solve`'s default): upper body {cm(pu)} → {cm(cu)} cm, lower body {cm(pl)} → {cm(cl)} cm — both "
-              f"{'better than the prior' if better else 'not both better than the prior'}.", ""]
+              f"{'better than the prior' if better else 'not both better than the prior'}."
+              + _planted(r.get("foot_slide")), ""]
         panels.append({"title": f"prior {key}, side view", "markers": names, "prior": pe, "level3": le,
                        "upper": UPPER_BODY, "lower": LOWER_BODY})
         summary["descriptor"][key] = {"upper_prior": pu, "upper_level3": lu, "lower_prior": pl, "lower_level3": ll,
-                                      "upper_celproxy": cu, "lower_celproxy": cl}
+                                      "upper_celproxy": cu, "lower_celproxy": cl, "foot_slide": r.get("foot_slide")}
     if panels:
         figs["descriptor.png"] = fig.descriptor_plot(panels)
         L += [_img("descriptor.png", "per-marker error of the prior and level 3"), ""]
@@ -659,7 +670,9 @@ def _brief(S: Settings, summary: dict) -> list[str]:
         L.append(f"- Pose descriptor (the paper's level 3), prior {key}: upper body {cm(d['upper_prior'])} → "
                  f"{cm(d['upper_level3'])} cm, lower body {cm(d['lower_prior'])} → {cm(d['lower_level3'])} cm; celproxy's "
                  f"level 3 (the drawing's proportions): upper {cm(d['upper_celproxy'])} cm, lower {cm(d['lower_celproxy'])} cm "
-                 "(root-relative RMS).")
+                 "(root-relative RMS)"
+                 + (f", its planted feet {cm(fs['max'], 2)} cm per frame at most (the prior's {cm(fs['prior_max'], 2)})."
+                    if (fs := d.get("foot_slide")) and fs["pairs"] else "."))
     for key, d in summary.get("subspace", {}).items():
         best = min(d, key=d.get)
         L.append(f"- Subspace size, prior {key}: " + ", ".join(f"P = {p}: {cm(e)} cm" for p, e in d.items()) +
