@@ -370,7 +370,7 @@ def test_a_chest_turned_so_each_clavicle_reaches_its_shoulder(monkeypatch):
     from celproxy.evaluate.matrix import draw_truth
 
     data = MOCAP.parent
-    scene = draw_truth(str(data), "cmu-cgspeed/cmu_131_01_mj_start_walk_stop.bvh", 45.0)
+    scene = draw_truth(str(data), "cmu-cgspeed/cmu_131_01_mj_start_walk_stop.bvh", 45.0, start=0.0)  # from its standing start, as measured
     prior = read_clip(MOCAP / "cmu-cc" / "cmu_05_14_attitude_arabesque.bvh")
     al = align_prior(scene.drawing, prior.markers(), prior.profile.markers, prior.motion.fps, camera=scene.camera)
     cols = [prior.profile.markers.index(m) for m in al.markers]

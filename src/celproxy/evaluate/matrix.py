@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["draw_truth", "TRUTHS", "WALKS", "JUMPY", "VIEWS", "cell", "run_matrix", "summarize", "matrix_lines", "all_priors"]
+__all__ = ["draw_truth", "TRUTHS", "TRUTH_STARTS", "WALKS", "WALK_TARGET", "JUMPY", "VIEWS", "cell", "run_matrix", "summarize", "matrix_lines", "all_priors"]
 
 TRUTHS = ("cmu-cc/cmu_07_03_walk.bvh", "cmu-cc/cmu_06_01_walk.bvh", "cmu-cgspeed/cmu_12_01_walk.bvh",
           "cmu-cgspeed/cmu_16_11_walk_veer_left.bvh", "cmu-cgspeed/cmu_131_01_mj_start_walk_stop.bvh")
@@ -33,6 +33,12 @@ JUMPY = ("cmu-cc/cmu_02_04_jump_balance.bvh", "cmu-cgspeed/cmu_01_01_forward_jum
          "cmu-cgspeed/cmu_131_03_mj_start_hop_stop.bvh", "cmu-cc/cmu_06_09_sideways_dribble.bvh",
          "animated-drawings/fair1/jumping.bvh", "animated-drawings/cmu1/jumping_jacks.bvh")
 VIEWS = (90.0, 45.0)
+#: metres: issue 13's bound on a walk-by-another-subject cell with the camera known
+WALK_TARGET = 0.10
+#: seconds into a truth clip where its drawn 2 s begin (0 where not listed): 131_01 stands and shifts its
+#: weight for its first 1.75 s (the root at 0.1 to 0.35 m/s) and walks from about 3.5 s on (0.8 to 1.3 m/s
+#: from 4 s): the matrix draws walks
+TRUTH_STARTS = {"cmu-cgspeed/cmu_131_01_mj_start_walk_stop.bvh": 4.0}
 
 
 def subject(path: str) -> str:
@@ -41,16 +47,31 @@ def subject(path: str) -> str:
     return name.split("_")[1] if name.startswith("cmu_") else name
 
 
-def draw_truth(data_dir: str, truth: str, view: float, clip=None):
+def draw_truth(data_dir: str, truth: str, view: float, clip=None, start: float | None = None):
     """The synthetic drawing of one matrix cell: the clip ``truth`` (relative to ``data_dir/mocap``) drawn
     from azimuth ``view``, as :mod:`celproxy.synth` does (a :class:`~celproxy.synth.SynthScene`);
-    ``clip``: that clip already read (not read again)."""
+    ``clip``: that clip already read (not read again); ``start``: seconds into the clip (None: its
+    :data:`TRUTH_STARTS` entry, else 0).
+
+    The drawn character stands on the scene's floor: a clip whose feet stay higher over the drawn stretch
+    is lowered as a prior is (:func:`celproxy.prior.register.floor_shift`). CMU 06_01 as captured has its lowest foot marker
+    7.4 cm up (the other truths 2.5 to 3.3 cm): drawn floating 4.4 cm above the floor, its figure seen by
+    a low camera is 10 to 17 cm farther than a prior on the floor puts it, and nothing in the drawing
+    tells a floating figure from a farther one."""
+    from ..config import REGISTRATION_WEIGHTS
     from ..io.mocap import read_clip
+    from ..prior.register import floor_shift
     from ..synth import SynthOptions, make_scene
 
     clip = read_clip(Path(data_dir) / "mocap" / truth) if clip is None else clip
-    opts = SynthOptions(azimuth=view, elevation=5.0, fps=24.0, duration=2.0, image_size=(640, 480), tracking=True)
-    return make_scene(clip.markers(), clip.profile.markers, clip.motion.fps, opts)[0]
+    start = TRUTH_STARTS.get(truth, 0.0) if start is None else start
+    opts = SynthOptions(azimuth=view, elevation=5.0, fps=24.0, duration=2.0, image_size=(640, 480), tracking=True,
+                        start=start)
+    markers = clip.markers()
+    fps = clip.motion.fps
+    drawn = markers[int(start * fps):int(np.ceil((start + opts.duration) * fps)) + 1]  # the stretch drawn
+    markers = markers + np.array([0.0, floor_shift(drawn, clip.profile.markers, REGISTRATION_WEIGHTS.floor_band), 0.0])
+    return make_scene(markers, clip.profile.markers, clip.motion.fps, opts)[0]
 
 
 def cell(args) -> dict:
@@ -84,6 +105,7 @@ def cell(args) -> dict:
             truth_c = scene.camera.frames(F).to_camera(scene.points3d[:, dcols])
             Xc = al.camera.frames(F).to_camera(al.prior_points)
             out["depth"] = float(np.abs(Xc[..., 2] - truth_c[..., 2]).mean())
+            out["bias"] = float((Xc[..., 2] - truth_c[..., 2]).mean())  # signed: > 0 the prior is too far
             out["mirrored"] = bool(al.mirrored)
             out["span"] = float((al.warp.prior_times[-1] - al.warp.prior_times[0]) / p.motion.fps)
             out["drawn_span"] = (F - 1) / d.fps
@@ -131,6 +153,9 @@ def summarize(rows: list[dict]) -> dict:
         "worst": max(ok, key=lambda r: r["depth"]) if ok else None,
         "mean": float(np.mean([r["depth"] for r in ok])) if ok else float("nan"),
         "walks_max": max((r["depth"] for r in walks), default=float("nan")),
+        "walks": len(walks),
+        # the walk cells above the bound, worst first, with their constant depth offset (signed mean)
+        "walks_over": sorted((r for r in walks if r["depth"] > WALK_TARGET), key=lambda r: -r["depth"]),
         "jumpy_max": max((r["depth"] for r in jumpy), default=float("nan")),
         "mirrored": sum(r["mirrored"] for r in ok),
         "collapsed": sum(1 for r in ok if r["drawn_span"] > 1.0 and r["span"] < r["drawn_span"] / 3),

@@ -785,7 +785,9 @@ def _matrix_section(S: Settings, matrix: dict | None, summary: dict) -> list[str
         return []
     L = ["## 7. The prior × truth matrix", "",
          "Every shared walk of another subject is drawn as truth: 48 frames at 24 fps, 640×480, elevation 5°, "
-         "and a tracking camera about 4.5 m away, seen from the side (90°) or three quarters (45°). Every other "
+         "and a tracking camera about 4.5 m away, seen from the side (90°) or three quarters (45°); each from "
+         "the clip's start but 131_01, drawn from 4 s, where it walks (it stands for its first 2 s), and each "
+         "with its feet on the floor (06_01 as captured floats 4.4 cm above the others). Every other "
          "shared clip, in every rig, is fitted to it as prior, with the view searched. Each cell is the mean "
          "|z − z_true| of the fitted prior in camera coordinates, in metres; with an estimated camera these "
          "are the camera's own coordinates against the true camera's. *m* marks a cell where the fit chose "
@@ -816,6 +818,8 @@ def _matrix_section(S: Settings, matrix: dict | None, summary: dict) -> list[str
                        f"mirrored; issue 13 asks none with the camera known). Time warps that "
                        f"collapsed (more than 1 s of drawing onto less than a third of it): {s['collapsed']}. "
                        f"Fit time: median {s['seconds_median']:.1f} s per cell.")
+        if mode == "known" and s.get("walks_over"):
+            verdict.append(_walks_over(s))
         if s["wrist_gap_max"] is not None:
             verdict.append(f"The skeleton's left wrist is at most {s['wrist_gap_max'] * 100:.1f} cm from level 1's "
                            "left wrist, over every frame of every cell (issue 13 asks 15 cm).")
@@ -824,6 +828,26 @@ def _matrix_section(S: Settings, matrix: dict | None, summary: dict) -> list[str
                                                        for r in s["failed"]))
         L += [" ".join(verdict), ""]
     return L
+
+
+def _walks_over(s: dict) -> str:
+    """The walk-by-another-subject cells above issue 13's bound, each with its constant depth offset (the
+    signed mean: > 0 the prior too far), and which subjects they share."""
+    from .matrix import WALK_TARGET, subject
+
+    over = s["walks_over"]
+    cells = "; ".join(f"{subject(r['truth'])} @{r['view']:g}° ← {subject(r['prior'])}: {r['depth']:.3f} "
+                      f"({r['bias']:+.3f})" for r in over)
+    counts: dict[str, int] = {}
+    for r in over:
+        for k in {subject(r["truth"]), subject(r["prior"])}:
+            counts[k] = counts.get(k, 0) + 1
+    top = max(counts, key=counts.get)
+    share = float(np.mean([abs(r["bias"]) / r["depth"] for r in over]))
+    return (f"Walk cells above {WALK_TARGET:.2f} m: {len(over)} of {s['walks']} (truth @view ← prior: mean "
+            f"|z error|, with the constant offset in brackets): {cells}. "
+            + (f"{counts[top]} of them involve" if len(over) > 1 else "It involves") + f" subject {top}; on average {share:.0%} of their error is that constant offset, the error a foot drawn "
+            "at another height above the floor than the prior's gives at a low camera.")
 
 
 def build_report(S: Settings, depth: dict, sweeps: dict, drawn: dict | None, speed: list[dict], elapsed: float,
