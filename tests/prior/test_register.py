@@ -188,6 +188,21 @@ def test_floor_shift_brings_feet_to_the_floor():
     assert floor_shift(X[:, :1], names[:1], 0.045) == 0.0
 
 
+def test_floor_heights_take_the_lower_side_of_a_pair():
+    """A clip that keeps its right foot raised (a pointed dancer's foot): its right ankle's 5th percentile
+    is in the air; on the floor both ankles stand at the left one's height. An unpaired marker keeps its own."""
+    names = ("pelvis", "l_ankle", "r_ankle", "head")
+    X = np.zeros((100, 4, 3))
+    X[:, 0, 1], X[:, 3, 1] = 1.0, 1.7
+    X[:, 1, 1] = 0.08
+    X[:, 2, 1] = np.linspace(0.15, 0.6, 100)
+    low = reg_mod.floor_heights(X, names, 5.0)
+    assert low[1] == pytest.approx(0.08) and low[2] == pytest.approx(0.08)
+    assert low[0] == pytest.approx(1.0) and low[3] == pytest.approx(1.7)
+    X[:, 1, 1] = 0.3  # the left raised instead: the right's percentile
+    assert reg_mod.floor_heights(X, names, 5.0)[1] == pytest.approx(np.percentile(X[:, 2, 1], 5.0))
+
+
 # ------------------------------------------------------------------------------------ mirroring
 
 def test_mirror_motion_is_the_reflected_clip(sample_clips):

@@ -34,7 +34,7 @@ from .timewarp import PRIOR_OVERSAMPLING, sample_prior, smooth_times, steps_for,
 from .view import reflect_prior
 
 __all__ = ["Registration", "register_prior", "retime", "CameraFit", "fit_under_camera", "floor_shift", "FloorAnchors",
-           "floor_anchors"]
+           "floor_anchors", "floor_heights"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,6 +116,21 @@ class FloorAnchors:
     @classmethod
     def none(cls) -> FloorAnchors:
         return cls(np.zeros(0, int), np.zeros(0, int), np.zeros(0))
+
+
+def floor_heights(prior: np.ndarray, names: tuple[str, ...], percentile: float) -> np.ndarray:
+    """Each marker's height when it stands on the floor (M,) metres: the ``percentile`` of its heights
+    over the clip, the lower of the two sides' for a left/right pair — a rig's two feet are alike, and a
+    dance that keeps one foot pointed or raised (the shared jesse_dance: its right ankle never below
+    14 cm, 24 cm at the 5th percentile, the left 10 cm) leaves that side's percentile in the air, where
+    an anchor at that height puts the figure too near. prior (N, M, 3) metres."""
+    low = np.percentile(prior[:, :, 1], percentile, axis=0)
+    out = low.copy()
+    for i, m in enumerate(names):
+        twin = ("r_" + m[2:]) if m.startswith("l_") else ("l_" + m[2:]) if m.startswith("r_") else None
+        if twin in names:
+            out[i] = min(low[i], low[names.index(twin)])
+    return out
 
 
 def floor_anchors(drawn: np.ndarray, camera: Camera, feet: np.ndarray, heights: np.ndarray, fps: float,
@@ -564,7 +579,7 @@ def fit_under_camera(drawn: np.ndarray, camera: Camera, prior: np.ndarray,
     feet = np.array([names.index(m) for m in FOOT_MARKERS if m in names], int)
     for mirrored in labellings:
         P = reflect_prior(prior, names) if mirrored else prior
-        low = np.percentile(P[:, :, 1], weights.anchor_percentile, axis=0)  # (M,) each marker on the floor
+        low = floor_heights(P, names, weights.anchor_percentile)  # (M,) each marker on the floor
 
         def register_at(t, start=None):
             Pt = sample_prior(P, t)
