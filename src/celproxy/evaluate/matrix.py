@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["draw_truth", "TRUTHS", "TRUTH_STARTS", "WALKS", "WALK_TARGET", "JUMPY", "VIEWS", "cell", "run_matrix", "summarize", "matrix_lines", "all_priors"]
+__all__ = ["draw_truth", "clip_label", "TRUTHS", "TRUTH_STARTS", "WALKS", "WALK_TARGET", "JUMPY", "VIEWS", "cell", "run_matrix", "summarize", "matrix_lines", "all_priors"]
 
 TRUTHS = ("cmu-cc/cmu_07_03_walk.bvh", "cmu-cc/cmu_06_01_walk.bvh", "cmu-cgspeed/cmu_12_01_walk.bvh",
           "cmu-cgspeed/cmu_16_11_walk_veer_left.bvh", "cmu-cgspeed/cmu_131_01_mj_start_walk_stop.bvh")
@@ -45,6 +45,12 @@ def subject(path: str) -> str:
     """CMU subject number of a clip (``cmu_07_03`` → 07), or the file stem."""
     name = Path(path).stem
     return name.split("_")[1] if name.startswith("cmu_") else name
+
+
+def clip_label(path: str) -> str:
+    """A clip's short name: ``cmu_07_03_walk`` → 07_03, else the file stem."""
+    name = Path(path).stem
+    return "_".join(name.split("_")[1:3]) if name.startswith("cmu_") else name
 
 
 def draw_truth(data_dir: str, truth: str, view: float, clip=None, start: float | None = None):

@@ -834,9 +834,10 @@ def _walks_over(s: dict) -> str:
     """The walk-by-another-subject cells above issue 13's bound, each with its constant depth offset (the
     signed mean: > 0 the prior too far), and which subjects they share."""
     from .matrix import WALK_TARGET, subject
+    from .matrix import clip_label as clip
 
     over = s["walks_over"]
-    cells = "; ".join(f"{subject(r['truth'])} @{r['view']:g}° ← {subject(r['prior'])}: {r['depth']:.3f} "
+    cells = "; ".join(f"{clip(r['truth'])} @{r['view']:g}° ← {clip(r['prior'])}: {r['depth']:.3f} "
                       f"({r['bias']:+.3f})" for r in over)
     counts: dict[str, int] = {}
     for r in over:
