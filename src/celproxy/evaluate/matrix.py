@@ -60,10 +60,10 @@ def draw_truth(data_dir: str, truth: str, view: float, clip=None, start: float |
     :data:`TRUTH_STARTS` entry, else 0).
 
     The drawn character stands on the scene's floor: a clip whose feet stay higher over the drawn stretch
-    is lowered as a prior is (:func:`celproxy.prior.register.floor_shift`). CMU 06_01 as captured has its lowest foot marker
-    7.4 cm up (the other truths 2.5 to 3.3 cm): drawn floating 4.4 cm above the floor, its figure seen by
-    a low camera is 10 to 17 cm farther than a prior on the floor puts it, and nothing in the drawing
-    tells a floating figure from a farther one."""
+    is lowered as a prior is (:func:`celproxy.prior.register.floor_shift`). CMU 06_01 as captured has its
+    lowest foot marker 7.4 cm up (the other truths 2.5 to 3.3 cm): drawn floating 4.4 cm above the floor,
+    its figure seen by a low camera is 10 to 17 cm farther than a prior on the floor puts it, and nothing
+    in the drawing tells a floating figure from a farther one."""
     from ..config import REGISTRATION_WEIGHTS
     from ..io.mocap import read_clip
     from ..prior.register import floor_shift

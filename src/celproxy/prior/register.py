@@ -27,7 +27,7 @@ from scipy.optimize import least_squares
 
 from ..config import MIN_MARKERS, REGISTRATION_WEIGHTS, WARP_SETTINGS, RegistrationWeights, WarpSettings
 from ..core.camera import Camera
-from ..core.markers import FOOT_MARKERS
+from ..core.markers import FOOT_MARKERS, mirror_name
 from ..core.rotations import rotation_y
 from ..errors import EstimationError
 from .timewarp import PRIOR_OVERSAMPLING, sample_prior, smooth_times, steps_for, warp_path
@@ -125,12 +125,8 @@ def floor_heights(prior: np.ndarray, names: tuple[str, ...], percentile: float) 
     14 cm, 24 cm at the 5th percentile, the left 10 cm) leaves that side's percentile in the air, where
     an anchor at that height puts the figure too near. prior (N, M, 3) metres."""
     low = np.percentile(prior[:, :, 1], percentile, axis=0)
-    out = low.copy()
-    for i, m in enumerate(names):
-        twin = ("r_" + m[2:]) if m.startswith("l_") else ("l_" + m[2:]) if m.startswith("r_") else None
-        if twin in names:
-            out[i] = min(low[i], low[names.index(twin)])
-    return out
+    twin = [names.index(mirror_name(m)) if mirror_name(m) in names else i for i, m in enumerate(names)]
+    return np.minimum(low, low[twin])
 
 
 def floor_anchors(drawn: np.ndarray, camera: Camera, feet: np.ndarray, heights: np.ndarray, fps: float,
