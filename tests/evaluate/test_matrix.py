@@ -36,17 +36,11 @@ def test_walk_cells_above_the_bound_listed_with_their_offset():
         return {"truth": truth, "prior": prior, "view": 45.0, "depth": depth, "bias": bias, "mirrored": False,
                 "span": 1.9, "drawn_span": 1.96, "seconds": 1.0}
 
-    rows = [row("cmu-cc/cmu_07_03_walk.bvh", "cmu-cgspeed/cmu_131_01_x.bvh", 0.17, -0.08),
-            row("cmu-cgspeed/cmu_12_01_walk.bvh", "cmu-cgspeed/cmu_131_01_x.bvh", 0.13, -0.04),
+    walk131 = "cmu-cgspeed/cmu_131_01_mj_start_walk_stop.bvh"
+    rows = [row("cmu-cc/cmu_07_03_walk.bvh", walk131, 0.17, -0.08),
+            row("cmu-cgspeed/cmu_12_01_walk.bvh", walk131, 0.13, -0.04),
             row("cmu-cc/cmu_07_03_walk.bvh", "cmu-cgspeed/cmu_12_01_walk.bvh", 0.08, 0.01)]
-    import celproxy.evaluate.matrix as m
-
-    walks = m.WALKS
-    try:
-        m.WALKS = walks + ("cmu-cgspeed/cmu_131_01_x.bvh",)
-        s = summarize(rows)
-    finally:
-        m.WALKS = walks
+    s = summarize(rows)
     assert s["walks"] == 3 and [r["depth"] for r in s["walks_over"]] == [0.17, 0.13]
     line = _walks_over(s)
     assert f"above {WALK_TARGET:.2f} m: 2 of 3" in line

@@ -847,8 +847,9 @@ def _walks_over(s: dict) -> str:
     share = float(np.mean([abs(r["bias"]) / r["depth"] for r in over]))
     return (f"Walk cells above {WALK_TARGET:.2f} m: {len(over)} of {s['walks']} (truth @view ← prior: mean "
             f"|z error|, with the constant offset in brackets): {cells}. "
-            + (f"{counts[top]} of them involve" if len(over) > 1 else "It involves") + f" subject {top}; on average {share:.0%} of their error is that constant offset, the error a foot drawn "
-            "at another height above the floor than the prior's gives at a low camera.")
+            + (f"{counts[top]} of them involve" if len(over) > 1 else "It involves")
+            + f" subject {top}; on average {share:.0%} of their error is that constant offset, the error a foot "
+            "drawn at another height above the floor than the prior's gives at a low camera.")
 
 
 def build_report(S: Settings, depth: dict, sweeps: dict, drawn: dict | None, speed: list[dict], elapsed: float,
