@@ -73,11 +73,10 @@ def draw_truth(data_dir: str, truth: str, view: float, clip=None, start: float |
     start = TRUTH_STARTS.get(truth, 0.0) if start is None else start
     opts = SynthOptions(azimuth=view, elevation=5.0, fps=24.0, duration=2.0, image_size=(640, 480), tracking=True,
                         start=start)
-    markers = clip.markers()
-    fps = clip.motion.fps
+    markers, names, fps = clip.markers(), clip.profile.markers, clip.motion.fps
     drawn = markers[int(start * fps):int(np.ceil((start + opts.duration) * fps)) + 1]  # the stretch drawn
-    markers = markers + np.array([0.0, floor_shift(drawn, clip.profile.markers, REGISTRATION_WEIGHTS.floor_band), 0.0])
-    return make_scene(markers, clip.profile.markers, clip.motion.fps, opts)[0]
+    markers = markers + np.array([0.0, floor_shift(drawn, names, REGISTRATION_WEIGHTS.floor_band), 0.0])
+    return make_scene(markers, names, fps, opts)[0]
 
 
 def cell(args) -> dict:
@@ -110,8 +109,9 @@ def cell(args) -> dict:
             dcols = [d.markers.index(m) for m in names]
             truth_c = scene.camera.frames(F).to_camera(scene.points3d[:, dcols])
             Xc = al.camera.frames(F).to_camera(al.prior_points)
-            out["depth"] = float(np.abs(Xc[..., 2] - truth_c[..., 2]).mean())
-            out["bias"] = float((Xc[..., 2] - truth_c[..., 2]).mean())  # signed: > 0 the prior is too far
+            dz = Xc[..., 2] - truth_c[..., 2]
+            out["depth"] = float(np.abs(dz).mean())
+            out["bias"] = float(dz.mean())  # signed: > 0 the prior is too far
             out["mirrored"] = bool(al.mirrored)
             out["span"] = float((al.warp.prior_times[-1] - al.warp.prior_times[0]) / p.motion.fps)
             out["drawn_span"] = (F - 1) / d.fps

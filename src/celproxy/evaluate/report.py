@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import platform
+from collections import Counter
 from datetime import UTC, datetime
 
 import numpy as np
@@ -839,15 +840,11 @@ def _walks_over(s: dict) -> str:
     over = s["walks_over"]
     cells = "; ".join(f"{clip(r['truth'])} @{r['view']:g}° ← {clip(r['prior'])}: {r['depth']:.3f} "
                       f"({r['bias']:+.3f})" for r in over)
-    counts: dict[str, int] = {}
-    for r in over:
-        for k in {subject(r["truth"]), subject(r["prior"])}:
-            counts[k] = counts.get(k, 0) + 1
-    top = max(counts, key=counts.get)
+    (top, n), = Counter(k for r in over for k in {subject(r["truth"]), subject(r["prior"])}).most_common(1)
     share = float(np.mean([abs(r["bias"]) / r["depth"] for r in over]))
     return (f"Walk cells above {WALK_TARGET:.2f} m: {len(over)} of {s['walks']} (truth @view ← prior: mean "
             f"|z error|, with the constant offset in brackets): {cells}. "
-            + (f"{counts[top]} of them involve" if len(over) > 1 else "It involves")
+            + (f"{n} of them involve" if len(over) > 1 else "It involves")
             + f" subject {top}; on average {share:.0%} of their error is that constant offset, the error a foot "
             "drawn at another height above the floor than the prior's gives at a low camera.")
 
