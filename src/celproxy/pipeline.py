@@ -186,7 +186,11 @@ def align_prior(
 
     search = None
     if view is None:
-        search = search_view(drawn, drawing.fps, prior, prior_fps, names, band=band, warp_settings=warp_settings)
+        # a known camera fixes the elevation of the view (its pitch toward the figure): only the azimuth,
+        # the prior's turn, is searched
+        elevations = {} if camera is None else {"elevations": (camera_elevation(camera.frames(F), drawn),)}
+        search = search_view(drawn, drawing.fps, prior, prior_fps, names, band=band, warp_settings=warp_settings,
+                             **elevations)
         view, mirrored = (search.best.azimuth, search.best.elevation), search.best.mirrored
         warp = search.warp
     else:
@@ -368,6 +372,26 @@ def fit_keyframes(drawing: DrawnSequence, keyframes: np.ndarray, prior_markers: 
     px = np.full((F, len(drawing.markers), 2), np.nan)
     px[:, dcols] = cam.project(points)
     return KeyframeFit(keys, al, times, cam, px)
+
+
+def camera_elevation(camera: Camera, drawn: np.ndarray) -> float:
+    """The elevation (degrees, positive looking down) at which a known camera sees the drawn figure: the
+    ray through the figure's centre pixel in each frame, its elevation the median over the frames drawn.
+
+    camera : F frames (or one); drawn (F, M, 2) float, pixels, NaN where not drawn.
+    """
+    F = drawn.shape[0]
+    cam = camera.frames(F)
+    ok = np.isfinite(drawn[..., 0]).any(axis=1)
+    if ok.any():
+        centre = np.nanmedian(drawn[ok], axis=1)
+    else:
+        ok[:] = True
+        centre = np.tile(np.asarray(cam.image_size, float) / 2, (F, 1))
+    pix = np.concatenate([centre, np.ones((len(centre), 1))], axis=1)
+    rays = np.einsum("fji,fj->fi", cam.R[ok], np.linalg.solve(cam.K[ok], pix[..., None])[..., 0])  # Rᵀ K⁻¹ x
+    back = -rays / np.linalg.norm(rays, axis=1, keepdims=True)
+    return float(np.degrees(np.arcsin(np.median(back[:, 1]))))
 
 
 def view_of_registration(registration: Registration, camera: Camera) -> tuple[float, float]:

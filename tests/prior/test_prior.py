@@ -11,7 +11,7 @@ from click.testing import CliRunner
 from celproxy.cli import main
 from celproxy.core.view import facing_yaw
 from celproxy.errors import InputError
-from celproxy.pipeline import align_prior
+from celproxy.pipeline import align_prior, camera_elevation
 from celproxy.prior.register import register_prior
 from celproxy.prior.timewarp import time_warp
 from celproxy.prior.view import search_view
@@ -68,6 +68,22 @@ def test_view_search_finds_the_true_view(truth_clip, other_walk):
             err = abs((rel - az + 180) % 360 - 180)
             print(f"true ({az}, {el}) found ({rel:.1f}, {v.best.elevation}) mirrored={v.best.mirrored} with {clip.name}")
             assert err <= 15 and abs(v.best.elevation - el) <= 15 and not v.best.mirrored
+
+
+def test_known_camera_fixes_the_view_elevation(truth_clip):
+    """A known camera's pitch toward the figure is the view's elevation: the search then turns the prior
+    only (one elevation, a third of the views)."""
+    names = truth_clip.profile.markers
+    for el, tracking in ((5, True), (25, False), (-8, True)):
+        opts = SynthOptions(azimuth=60, elevation=el, duration=1.0, tracking=tracking, image_size=(640, 480))
+        sc = make_scene(truth_clip.markers(), names, truth_clip.motion.fps, opts)[0]
+        found = camera_elevation(sc.camera, sc.drawing.points)
+        print(f"elevation {el}: {found:.2f} from the camera")
+        assert abs(found - el) < 3.0
+        al = align_prior(sc.drawing, truth_clip.markers(), names, truth_clip.motion.fps, camera=sc.camera)
+        full = search_view(sc.drawing.points, sc.drawing.fps, truth_clip.markers(), truth_clip.motion.fps, names)
+        assert {c.elevation for c, _ in al.view_search.per_labelling.values()} == {found}
+        assert 2 * al.view_search.evaluated < full.evaluated
 
 
 def test_known_camera_registration(scene, truth_clip, other_walk):

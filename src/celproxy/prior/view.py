@@ -109,6 +109,9 @@ def search_view(
     prior3d : (N, M, 3) float, metres: the prior's markers in the same columns (its own world)
     names : (M,) marker names of the columns
     azimuth_step : coarse azimuth grid step, degrees; the best cell is then refined to a third of it.
+    elevations : the elevations searched, degrees; the best cell is refined by half their smallest step.
+        A single one (a known camera's, :func:`celproxy.pipeline.camera_elevation`) is kept as it is:
+        only the azimuth is searched.
 
     Returns
     -------
@@ -132,11 +135,11 @@ def search_view(
                 evaluate(az, el, mir)
     # refine around the best coarse cell, and around the best of the other labelling
     els = sorted(elevations)
-    el_step = min(np.diff(els)) if len(els) > 1 else 10.0
+    el_moves = (-min(np.diff(els)) / 2, 0.0, min(np.diff(els)) / 2) if len(els) > 1 else (0.0,)
     for mir in mirrors:
         seed = min((c for c in cands if c.mirrored == mir), key=lambda c: c.cost)
         for daz in np.arange(-azimuth_step, azimuth_step + 1e-9, azimuth_step / 3):
-            for del_ in (-el_step / 2, 0.0, el_step / 2):
+            for del_ in el_moves:
                 if daz == 0 and del_ == 0:
                     continue
                 evaluate(seed.azimuth + daz, float(np.clip(seed.elevation + del_, -60, 80)), mir)
