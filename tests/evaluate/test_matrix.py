@@ -7,8 +7,8 @@ from conftest import DATA, needs_mocap
 
 from celproxy.config import REGISTRATION_WEIGHTS
 from celproxy.core.markers import FOOT_MARKERS
-from celproxy.evaluate.matrix import WALK_TARGET, draw_truth, summarize
-from celproxy.evaluate.report import _walks_over
+from celproxy.evaluate.matrix import WALK_TARGET, WRIST_TARGET, cell, draw_truth, summarize
+from celproxy.evaluate.report import _walks_over, _wrist_over
 
 
 @needs_mocap
@@ -46,3 +46,22 @@ def test_walk_cells_above_the_bound_listed_with_their_offset():
     assert f"above {WALK_TARGET:.2f} m: 2 of 3" in line
     assert "07_03 @45° ← 131_01: 0.170 (-0.080)" in line and "12_01 @45° ← 131_01: 0.130 (-0.040)" in line
     assert "2 of them involve subject 131" in line and "39%" in line  # (0.08/0.17 + 0.04/0.13) / 2
+
+
+@needs_mocap
+def test_wrist_gap_says_which_wrist_is_off():
+    """The matrix's widest skeleton-wrist gap (a walk drawn, the arabesque as prior): the cell gives both
+    wrists' distances from the true one at the gap's frame, and the report lists it above the bound."""
+    r = cell((str(DATA), "cmu-cc/cmu_06_01_walk.bvh", 90.0, "cmu-cc/cmu_05_14_attitude_arabesque.bvh", "known"))
+    assert "error" not in r, r.get("error")
+    print({k: round(v, 3) for k, v in r.items() if k.startswith("wrist")})
+    gap, l1, l3 = r["wrist_gap"], r["wrist_gap_level1"], r["wrist_gap_level3"]
+    assert abs(l1 - l3) <= gap + 1e-9 <= l1 + l3 + 2e-9  # the triangle the three points make
+    s = summarize([r])
+    if gap > WRIST_TARGET:
+        assert s["wrist_over"] == [r]
+        line = _wrist_over(s)
+        assert f"{gap * 100:.1f} cm (level 1 {l1 * 100:.0f} cm from the true wrist" in line
+        assert ("In 1 of them" if l3 < l1 else "In 0 of them") in line
+    else:
+        assert s["wrist_over"] == []

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["draw_truth", "clip_label", "TRUTHS", "TRUTH_STARTS", "WALKS", "WALK_TARGET", "JUMPY", "VIEWS", "cell", "run_matrix", "summarize", "matrix_lines", "all_priors"]
+__all__ = ["draw_truth", "clip_label", "TRUTHS", "TRUTH_STARTS", "WALKS", "WALK_TARGET", "WRIST_TARGET", "JUMPY", "VIEWS", "cell", "run_matrix", "summarize", "matrix_lines", "all_priors"]
 
 TRUTHS = ("cmu-cc/cmu_07_03_walk.bvh", "cmu-cc/cmu_06_01_walk.bvh", "cmu-cgspeed/cmu_12_01_walk.bvh",
           "cmu-cgspeed/cmu_16_11_walk_veer_left.bvh", "cmu-cgspeed/cmu_131_01_mj_start_walk_stop.bvh")
@@ -35,6 +35,8 @@ JUMPY = ("cmu-cc/cmu_02_04_jump_balance.bvh", "cmu-cgspeed/cmu_01_01_forward_jum
 VIEWS = (90.0, 45.0)
 #: metres: issue 13's bound on a walk-by-another-subject cell with the camera known
 WALK_TARGET = 0.10
+#: metres: issue 13's bound on the skeleton's left wrist from level 1's, every frame, the camera known
+WRIST_TARGET = 0.15
 #: seconds into a truth clip where its drawn 2 s begin (0 where not listed): 131_01 stands and shifts its
 #: weight for its first 1.75 s (the root at 0.1 to 0.35 m/s) and walks from about 3.5 s on (0.8 to 1.3 m/s
 #: from 4 s): the matrix draws walks
@@ -123,8 +125,13 @@ def cell(args) -> dict:
                 res = solve_proxy(d, al, levels=("points", "skeleton"), prior_motion=p.motion,
                                   prior_profile=p.profile, prior_markers=p.markers()[:, pcols])
                 k = names.index("l_wrist")
-                out["wrist_gap"] = float(np.linalg.norm(res.skeleton.markers[:, k] - res.proxy.points[:, k],
-                                                        axis=-1).max())
+                gap = np.linalg.norm(res.skeleton.markers[:, k] - res.proxy.points[:, k], axis=-1)
+                i = int(np.argmax(gap))
+                out["wrist_gap"] = float(gap[i])
+                # at that frame, which of the two is off: each one's distance from the true wrist (m)
+                true_wrist = scene.points3d[i, dcols[k]]
+                out["wrist_gap_level1"] = float(np.linalg.norm(res.proxy.points[i, k] - true_wrist))
+                out["wrist_gap_level3"] = float(np.linalg.norm(res.skeleton.markers[i, k] - true_wrist))
     except Exception as exc:  # a cell that fails is reported, not hidden
         out["error"] = f"{type(exc).__name__}: {exc}"
     return out
@@ -166,6 +173,8 @@ def summarize(rows: list[dict]) -> dict:
         "mirrored": sum(r["mirrored"] for r in ok),
         "collapsed": sum(1 for r in ok if r["drawn_span"] > 1.0 and r["span"] < r["drawn_span"] / 3),
         "wrist_gap_max": max((r["wrist_gap"] for r in ok if "wrist_gap" in r), default=None),
+        # the cells whose gap is above issue 13's 15 cm, worst first (with each wrist's distance from the truth)
+        "wrist_over": sorted((r for r in ok if r.get("wrist_gap", 0.0) > WRIST_TARGET), key=lambda r: -r["wrist_gap"]),
         "seconds_median": float(np.median([r["seconds"] for r in ok])) if ok else float("nan"),
     }
 

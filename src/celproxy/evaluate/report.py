@@ -824,11 +824,29 @@ def _matrix_section(S: Settings, matrix: dict | None, summary: dict) -> list[str
         if s["wrist_gap_max"] is not None:
             verdict.append(f"The skeleton's left wrist is at most {s['wrist_gap_max'] * 100:.1f} cm from level 1's "
                            "left wrist, over every frame of every cell (issue 13 asks 15 cm).")
+            if s.get("wrist_over"):
+                verdict.append(_wrist_over(s))
         if s["failed"]:
             verdict.append("Failed cells: " + "; ".join(f"{r['truth']} {r['view']:g}° {r['prior']}: {r['error']}"
                                                        for r in s["failed"]))
         L += [" ".join(verdict), ""]
     return L
+
+
+def _wrist_over(s: dict) -> str:
+    """The cells whose skeleton wrist is farther than issue 13's bound from level 1's, each with both
+    wrists' distances from the true wrist in that frame."""
+    from .matrix import WRIST_TARGET
+    from .matrix import clip_label as clip
+
+    over = s["wrist_over"]
+    cells = "; ".join(f"{clip(r['truth'])} @{r['view']:g}° ← {clip(r['prior'])}: {r['wrist_gap'] * 100:.1f} cm "
+                      f"(level 1 {r['wrist_gap_level1'] * 100:.0f} cm from the true wrist, level 3 "
+                      f"{r['wrist_gap_level3'] * 100:.0f} cm)" for r in over)
+    nearer = sum(r["wrist_gap_level3"] < r["wrist_gap_level1"] for r in over)
+    return (f"Cells above {WRIST_TARGET * 100:.0f} cm: {len(over)} ({cells}). In {nearer} of them the skeleton's "
+            "wrist is the nearer to the truth in that frame: there the gap is level 1's error, which takes its "
+            "depth from a prior whose arm is posed otherwise than the drawn one, not a side swapped.")
 
 
 def _walks_over(s: dict) -> str:
