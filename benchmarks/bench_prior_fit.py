@@ -44,6 +44,10 @@ def print_matrix(rows: list[dict], mode: str) -> dict:
     if s["wrist_gap_max"] is not None:
         print(f"skeleton left wrist vs level-1 left wrist: max {s['wrist_gap_max'] * 100:.1f} cm over every frame of "
               "every cell")
+        for r in s["wrist_over"]:
+            print(f"  above 15 cm: {r['truth']} {r['view']:g}° {r['prior']}: {r['wrist_gap'] * 100:.1f} cm; at that "
+                  f"frame level 1 {r['wrist_gap_level1'] * 100:.0f} cm and level 3 {r['wrist_gap_level3'] * 100:.0f} cm "
+                  "from the true wrist")
     for r in s["failed"]:
         print(f"  failed: {r['truth']} {r['view']:g}° {r['prior']}: {r['error']}")
     return s

@@ -128,3 +128,27 @@ def test_tree_peak_counts_a_child_process_beside_this_one():
 
     extra = float(np.median([peak(200) - peak(0) for _ in range(3)]))
     assert 150 < extra < 260, extra
+
+
+def test_depth_study_reports_the_chain_without_the_view_given():
+    """Fig. 19's column beside the given view: `solve --camera C` with the view searched, as the chain runs it
+    (a known camera's elevation, both labellings registered), its depth error measured, not skipped."""
+    if not DATA.exists():
+        pytest.skip(f"shared data not found at {DATA}")
+    from dataclasses import replace
+
+    from celproxy.evaluate.accuracy import Case, _run_case
+    from celproxy.evaluate.data import QUICK
+    from celproxy.evaluate.report import _depth_section
+
+    S = replace(QUICK, priors=("06_09",), rerun_search=True)
+    r = _run_case(Case("depth", "06_09", 90.0, "06_09", duration=S.duration, elevation=S.elevation), str(DATA))
+    sv = r["search"]
+    print({k: v for k, v in sv.items() if k != "prior"}, sv["prior"]["depth"], r["prior"]["depth"])
+    assert abs(sv["view"][1] - S.elevation) < 3.0  # the camera's elevation, not a searched one
+    assert sv["agrees"] == (not sv["mirrored"] and abs((sv["view"][0] - 90.0 + 180) % 360 - 180) <= 20.0)
+    assert 0.0 < sv["prior"]["depth"] < 1.0
+    md = "\n".join(_depth_section(S, {(90.0, "06_09"): r}, {}, {}))
+    row = next(line for line in md.splitlines() if line.startswith("| 06_09"))
+    assert f"{sv['view'][0]:.0f}°, {sv['view'][1]:.0f}°" in row and f"{sv['prior']['depth']:.3f}" in row
+    assert ("Without the view given, the chain ends on the true view" in md) == sv["agrees"]

@@ -137,8 +137,8 @@ def run_case(case: Case, data_dir: str) -> dict:
 def _run_case(case: Case, data_dir: str) -> dict:
     from ..config import SKELETON_WEIGHTS
     from ..core.view import facing_yaw, relative_azimuth, world_azimuth, wrap_degrees
-    from ..pipeline import align_prior, common_markers, solve_proxy, solve_skeleton
-    from ..prior.view import search_view
+    from ..pipeline import align_prior, solve_proxy, solve_skeleton
+    from ..prior.view import reflect_prior
 
     scene = _scene(data_dir, case.view, case.elevation, case.duration, case.fps, case.on_twos, case.noise_px,
                    case.squash, case.seed)
@@ -198,27 +198,28 @@ def _run_case(case: Case, data_dir: str) -> dict:
     out.update(_travel(al, clip, scene, dcols, names))
     out["prior_root_depth"] = float(np.median(cam.frames(F).depth(al.prior_points)[:, pel]))
     out["true_root_depth"] = float(np.median(truth_c[:, pel, 2]))
-    if case.group == "depth":
-        # what the automatic view search (beyond the paper) finds, and, where it disagrees with the true
-        # view, what the chain gives with it
-        dc, pc, nm = common_markers(drawing, clip.profile.markers)
+    if case.group == "depth" and case.rerun_search:
+        # the chain as `solve` runs it without --view (beyond the paper): the view search (at a known
+        # camera's elevation), then both labellings registered; the view and labelling it ends on, and the
+        # prior's depth error with them
         t0 = time.perf_counter()
-        sv = search_view(drawing.points[:, dc], drawing.fps, clip.markers()[:, pc], clip.motion.fps, nm)
-        best = sv.best
-        X0 = clip.markers()[:, pc][int(sv.warp.prior_frames[0])]
-        rel = (relative_azimuth(best.azimuth, facing_yaw(X0, nm)), float(best.elevation))
-        gap = abs(wrap_degrees(rel[0] - case.view))
-        agrees = not best.mirrored and gap <= 20.0 and abs(best.elevation - case.elevation) <= 15.0
-        search = {"view": rel, "mirrored": bool(best.mirrored), "agrees": agrees, "seconds": time.perf_counter() - t0}
-        if not agrees and case.focal_factor is None and case.rerun_search:
-            try:
-                al_s = align_prior(drawing, clip.markers(), clip.profile.markers, clip.motion.fps, **kw)
-                if list(al_s.markers) == list(names):
-                    search["prior"] = marker_errors(al_s.prior_points, al_s.camera, truth_c, drawn, pel)
-                    search["rms_px"] = al_s.rms_px
-            except Exception as exc:
-                search["error"] = f"{type(exc).__name__}: {exc}"
-        out["search"] = search
+        try:
+            al_s = align_prior(drawing, clip.markers(), clip.profile.markers, clip.motion.fps, **kw)
+        except Exception as exc:
+            out["search"] = {"error": f"{type(exc).__name__}: {exc}"}
+        else:
+            nm = al_s.markers
+            P = clip.markers()[:, [clip.profile.markers.index(m) for m in nm]]
+            P = reflect_prior(P, nm) if al_s.mirrored else P  # the view is in the kept labelling's world
+            X0 = P[int(al_s.warp.prior_frames[0])]
+            rel = (relative_azimuth(al_s.view[0], facing_yaw(X0, nm)), float(al_s.view[1]))
+            gap = abs(wrap_degrees(rel[0] - case.view))
+            agrees = not al_s.mirrored and gap <= 20.0 and abs(rel[1] - case.elevation) <= 15.0
+            search = {"view": rel, "mirrored": bool(al_s.mirrored), "agrees": agrees,
+                      "seconds": time.perf_counter() - t0, "rms_px": al_s.rms_px}
+            if list(nm) == list(names):
+                search["prior"] = marker_errors(al_s.prior_points, al_s.camera, truth_c, drawn, pel)
+            out["search"] = search
     # the paper's closed form (x^m, the prior's bone lengths, a PCA subspace): Fig. 22 and 23 as published
     for k, P in enumerate(dims):
         sk = solve_skeleton(al, clip.motion, clip.profile, prior_markers, drawing.fps, (),

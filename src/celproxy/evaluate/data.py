@@ -76,7 +76,7 @@ class Settings:
     #: a per-frame baseline is measured on at most this many frames and scaled linearly beyond
     baseline_frames: int
     workers: int = 2
-    #: where the view search misses the true view, rerun the depth case with its answer
+    #: run each depth case a second time without the view given (the view searched), as `solve` does then
     rerun_search: bool = True
     #: the prior × truth matrix (evaluate.matrix): truths (None: all of matrix.TRUTHS), priors (None:
     #: every shared clip), views, camera modes

@@ -100,8 +100,10 @@ def _depth_section(S: Settings, depth: dict, figs: dict, summary: dict) -> list[
           "three-quarter view (45°). The camera is given and so is the orthographic view, as in the paper (the user "
           "turns the prior to the drawing): each prior is fitted as `celproxy solve --camera C --view AZ EL` does "
           "it — time warp, then registration under the camera (yaw, floor translation, size, a smooth per-frame path; both labellings, the better kept). "
-          "Beside it, what celproxy's automatic view search (beyond the paper) finds; where that differs from the "
-          "true view (mirrored labels, or more than 20° off), the prior's depth error with the searched view. Level 1 (attachment points) takes its depth from the registered prior and moves each marker onto "
+          "Beside it, the same without the view given (`celproxy solve --camera C`, beyond the paper): the view "
+          "and labelling it ends on (the view searched at the camera's elevation, then both labellings registered; "
+          "✗ where that is the mirrored labelling or more than 20° off the true view) and the prior's depth error "
+          "with them. Level 1 (attachment points) takes its depth from the registered prior and moves each marker onto "
           "its drawn ray; level 3 is the skeleton as `solve` makes it (in the drawing's proportions, every marker on its drawn ray, feet planted). Errors are absolute, in the camera's "
           "coordinates: depth = |z − z_true|, 3D = ‖X − X_true‖, averaged over markers and frames; reprojection = "
           "RMS pixels to the drawn markers.", ""]
@@ -118,10 +120,9 @@ def _depth_section(S: Settings, depth: dict, figs: dict, summary: dict) -> list[
                 continue
             ok.append((key, r))
             sv = r.get("search", {})
-            found = "—" if not sv else (f"{sv['view'][0]:.0f}°, {sv['view'][1]:.0f}°" + (", mirrored" if sv["mirrored"] else "")
-                                        + ("" if sv["agrees"] else " ✗"))
-            searched = ("= given" if sv.get("agrees") else f(sv["prior"]["depth"]) if sv.get("prior") else
-                        sv.get("error", "—")) if sv else "—"
+            found = "—" if "view" not in sv else (f"{sv['view'][0]:.0f}°, {sv['view'][1]:.0f}°"
+                                                  + (", mirrored" if sv["mirrored"] else "") + ("" if sv["agrees"] else " ✗"))
+            searched = f(sv["prior"]["depth"]) if sv.get("prior") else sv.get("error", "—")
             trows.append([prior_by_key(key).label, found, searched, f(r["prior"]["reproj_rms"], 1),
                           f"{f(r['prior']['depth'])} / {f(r['level1']['depth'])} / {f(r['level3']['depth'])}",
                           f"{f(r['prior']['err3d'])} / {f(r['level1']['err3d'])} / {f(r['level3']['err3d'])}",
@@ -132,7 +133,7 @@ def _depth_section(S: Settings, depth: dict, figs: dict, summary: dict) -> list[
             rows_bar.append({"short": _short(key), "prior": r["prior"], "level1": r["level1"], "level3": r["level3"]})
         vn = view_name(v).replace("-", "")
         L += [f"### {view_name(v).capitalize()} view (azimuth {v:g}°)", ""]
-        L += table(["prior", "view search finds (az, el)", "depth error (m) with the searched view", "prior reprojection RMS (px)",
+        L += table(["prior", "without the view given: view found (az, el)", "depth error (m) without the view given", "prior reprojection RMS (px)",
                     "depth error (m): prior / level 1 / level 3", "3D error (m): prior / level 1 / level 3",
                     "reprojection RMS (px): level 1 / level 3", "matched stretch: length, root travel, turn"], trows)
         if rows_fig:
@@ -145,23 +146,24 @@ def _depth_section(S: Settings, depth: dict, figs: dict, summary: dict) -> list[
             L += [f"The drawn character walks {truth_travel:.2f} m in the {S.duration:g} s drawn.", ""]
             L += _paper_finding(ok, v, S.duration)
             summary["depth"][view_name(v)] = {k: r["level1"]["depth"] for k, r in ok}
-        off = [(k, r) for k, r in ok if r.get("search") and not r["search"]["agrees"]]
+        off = [(k, r) for k, r in ok if "view" in r.get("search", {}) and not r["search"]["agrees"]]
         if off:
             parts = []
             for k, r in off:
                 sv = r["search"]
                 what = "mirrored labels" if sv["mirrored"] else f"azimuth {sv['view'][0]:.0f}°"
                 res = (f"depth error {f(sv['prior']['depth'])} m against {f(r['prior']['depth'])} m with the view given"
-                       if sv.get("prior") else sv.get("error", "not rerun"))
+                       if sv.get("prior") else sv.get("error", "not measured"))
                 parts.append(f"{k} ({what}: {res})")
             worse = sum(1 for _, r in off if r["search"].get("prior") and r["search"]["prior"]["depth"] > r["prior"]["depth"])
-            rerun = sum(1 for _, r in off if r["search"].get("prior"))
-            L += [f"The automatic view search misses the true view for {len(off)} of {len(ok)} priors: " + "; ".join(parts) +
-                  ". A mirrored answer matches the drawing's left side to the prior's right (in a side view a walk "
-                  f"looks much the same both ways). The searched answer gave a larger depth error in {worse} of the "
-                  f"{rerun} case(s) rerun with it.", ""]
-        elif ok:
-            L += ["The automatic view search finds the true view (within 20°, labels as drawn) for every prior here.", ""]
+            L += [f"Without the view given, the chain ends on another view than the true one for {len(off)} of "
+                  f"{len(ok)} priors: " + "; ".join(parts) + ". A mirrored answer matches the drawing's left side to "
+                  "the prior's right (in a side view a walk looks much the same both ways); an azimuth off the true "
+                  "one is a prior whose motion turns or travels otherwise than the drawn one. Its depth error is "
+                  f"larger than with the view given in {worse} of them.", ""]
+        elif any("view" in r.get("search", {}) for _, r in ok):
+            L += ["Without the view given, the chain ends on the true view (within 20°, labels as drawn) for every "
+                  "prior here.", ""]
         summary.setdefault("search_misses", {})[view_name(v)] = [k for k, _ in off]
     return L
 
@@ -624,15 +626,14 @@ def _problems(S: Settings, depth: dict, sweeps: dict, drawn: dict | None, speed:
                              (f" — {t['diagnosis']}." if t.get("diagnosis") else "."))
         if drawn.get("error"):
             items.append(f"Watercolor-Man: {drawn['error']}.")
-    misses = [(v, k, r["search"]) for (v, k), r in sorted(depth.items()) if not r.get("error") and r.get("search")
-              and not r["search"]["agrees"]]
+    misses = [(v, k, r["search"]) for (v, k), r in sorted(depth.items()) if not r.get("error")
+              and "view" in r.get("search", {}) and not r["search"]["agrees"]]
     if misses:
         def what(sv):
             return "mirrored" if sv["mirrored"] else "azimuth {:.0f}°".format(sv["view"][0])
 
-        items.append("The automatic view search (with the camera known) missed the true view for " + ", ".join(
-            f"{k} ({view_name(v)}: {what(sv)})" for v, k, sv in misses) + "; with a known camera the registration could tell the two labellings apart "
-            "by their reprojection, which the search (orthographic DTW) cannot.")
+        items.append("Without the view given (the camera known), the chain ended on another view than the true one for "
+                     + ", ".join(f"{k} ({view_name(v)}: {what(sv)})" for v, k, sv in misses) + ".")
     for (v, k), r in sorted(depth.items()):
         if not r.get("error") and r["prior_span_s"] < 0.2 * S.duration:
             items.append(f"Depth study, {view_name(v)} view, prior {k}: the time warp matched the {S.duration:g} s drawing "
