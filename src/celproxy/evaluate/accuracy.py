@@ -4,9 +4,10 @@ One :class:`Case` is one drawing (a view of the ground-truth walk, perhaps pertu
 run through the chain as a user would: the prior fitted (:func:`celproxy.pipeline.align_prior`) with
 the orthographic view given, as in the paper (the user turns the prior to the drawing), and the camera
 given (or estimated when ``focal_factor`` is set), then levels 1 and 3
-(:func:`celproxy.pipeline.solve_proxy`). For the depth study the automatic view search (beyond the
-paper) is run as well, and where its answer differs from the true view, the chain with its answer. Every error is measured in camera coordinates (metres), so
-an estimated camera, whose world is the prior's, compares with the truth as a known one does:
+(:func:`celproxy.pipeline.solve_proxy`). For the depth study the chain is run a second time without the
+view given (beyond the paper: the view searched, as ``solve`` does without ``--view``). Every error is
+measured in camera coordinates (metres), so an estimated camera, whose world is the prior's, compares
+with the truth as a known one does:
 
 - depth: |z − z_true| per marker and frame (absolute: paper Fig. 19);
 - 3D: ‖X − X_true‖ (absolute), and root-relative (both poses moved to their pelvis: Figs. 22, 23);
