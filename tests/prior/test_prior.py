@@ -86,6 +86,21 @@ def test_known_camera_fixes_the_view_elevation(truth_clip):
         assert 2 * al.view_search.evaluated < full.evaluated
 
 
+def test_camera_elevation_where_frames_are_not_drawn(truth_clip):
+    """Frames with no marker drawn are left out of the median; with none drawn at all, the image centre's ray."""
+    names = truth_clip.profile.markers
+    opts = SynthOptions(azimuth=90, elevation=15, duration=1.0, tracking=True, image_size=(640, 480))
+    sc = make_scene(truth_clip.markers(), names, truth_clip.motion.fps, opts)[0]
+    drawn = sc.drawing.points.copy()
+    full = camera_elevation(sc.camera, drawn)
+    drawn[::2] = np.nan
+    assert abs(camera_elevation(sc.camera, drawn) - full) < 1.0
+    drawn[:] = np.nan
+    R = sc.camera.frames(drawn.shape[0]).R
+    axis = np.degrees(np.arcsin(-np.median(R[:, 2, 1])))  # the optical axis: forward · Y is −sin(elevation)
+    assert abs(camera_elevation(sc.camera, drawn) - axis) < 1e-6
+
+
 def test_known_camera_registration(scene, truth_clip, other_walk):
     d = scene.drawing
     for clip, bound in ((truth_clip, 0.02), (other_walk, 0.15)):
