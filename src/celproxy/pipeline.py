@@ -427,9 +427,11 @@ def depth_check(drawn: np.ndarray, points: np.ndarray, camera: Camera) -> list[s
     """Warnings when the fitted prior is not where the drawing says it is.
 
     ``drawn`` (F, M, 2) px, ``points`` (F, M, 3) m, ``camera`` with F frames. The depth the drawing implies
-    is the pinhole's z ≈ f · (3D spread of the markers) / (2D spread in pixels), per frame: the character
-    behind the camera, or its median depth off by more than :data:`~celproxy.config.PLAUSIBLE_DEPTH_RATIO`
-    from that, is reported with the numbers.
+    is the pinhole's z ≈ f · (the markers' spread across the view) / (their spread in pixels), per frame:
+    the character behind the camera, or its median depth off by more than
+    :data:`~celproxy.config.PLAUSIBLE_DEPTH_RATIO` from that, is reported with the numbers. The spread
+    across the view is in the camera's x and y (a standing figure seen from above is short in the
+    image because it is foreshortened, not because it is far).
     """
     z = camera.depth(points)  # (F, M)
     out = []
@@ -441,7 +443,7 @@ def depth_check(drawn: np.ndarray, points: np.ndarray, camera: Camera) -> list[s
     vis = np.isfinite(drawn[..., 0])
     if not (vis.sum(1) >= 2).any():
         return out
-    spread2d, spread3d = _spread(drawn, vis), _spread(points, vis)
+    spread2d, spread3d = _spread(drawn, vis), _spread(camera.to_camera(points)[..., :2], vis)
     f = camera.K[:, 0, 0]
     ok = np.isfinite(spread2d) & (spread2d > 1.0)
     if not ok.any():

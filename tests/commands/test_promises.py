@@ -334,6 +334,27 @@ def test_depth_check_reports_a_character_behind_or_far_from_the_camera():
     assert len(behind) == 1 and "behind the camera" in behind[0]
 
 
+def test_depth_check_is_quiet_on_the_truth_seen_from_above():
+    """A standing figure seen from steeply above is short in the image because it is foreshortened: the
+    true points under the true camera give no warning at any elevation (its spread across the view)."""
+    import numpy as np
+
+    from celproxy.core.camera import Camera, intrinsics, look_at
+    from celproxy.pipeline import depth_check
+
+    body = np.array([[[0.0, 0.0, 0.0], [0.0, 1.7, 0.0], [0.3, 1.4, 0.0], [-0.3, 1.4, 0.0], [0.0, 1.0, 0.25]]])
+    K = intrinsics(900.0, (640, 480))
+    for el in (0, 45, 70, 85, 90):
+        e = np.radians(el)
+        eye = np.array([0.0, 0.85, 0.0]) + 3.0 * np.array([0.0, np.sin(e), np.cos(e)]) + [0.0, 0.0, 1e-3]
+        R, t = look_at(eye, np.array([0.0, 0.85, 0.0]))
+        cam = Camera(K[None], R[None], t[None], (640, 480))
+        assert depth_check(cam.project(body), body, cam) == [], el
+    # still said when the figure is far from where the drawing puts it
+    far = depth_check(cam.project(body), body + 5.0 * (np.array([0.0, 0.85, 0.0]) - eye), cam)  # 15 m farther
+    assert len(far) == 1 and "implies about" in far[0]
+
+
 def test_messages_keep_their_brackets(tmp_path):
     p = tmp_path / "d.json"
     p.write_text(json.dumps({"format": "celproxy.drawing", "version": 1, "image_size": [10, 10], "fps": 24,

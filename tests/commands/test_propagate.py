@@ -140,7 +140,9 @@ def test_solve_takes_suggestions_as_drawn_unless_confirmed_only(keyed):
     drawn = report["reprojection"]["per_marker"]["l_wrist"]["drawn_frames"]
     assert drawn == 48
     r = run("solve", sug, "--confirmed-only", "--prior", tmp / "prior.bvh", "--levels", "points", "-o", tmp / "solved2")
-    assert r.exit_code == 2 and "time warp" in r.output  # 13 of 48 frames drawn: too few to time-warp
+    # 13 of 48 frames drawn (the keyframes): the time warp takes them (a blank frame counts against no
+    # marker), but a camera cannot be estimated for the in-betweens, which show nothing
+    assert r.exit_code == 2 and "camera estimation: frame" in r.output and "0 drawn marker(s)" in r.output
 
 
 def test_the_keyframe_fit_places_the_prior_as_the_alignment_does_on_the_keyframes(sample_dir):

@@ -9,6 +9,7 @@ import pytest
 from click.testing import CliRunner
 
 from celproxy.cli import main
+from celproxy.core.drawing import DrawnSequence
 from celproxy.core.view import facing_yaw
 from celproxy.errors import InputError
 from celproxy.pipeline import align_prior, camera_elevation
@@ -99,6 +100,24 @@ def test_camera_elevation_where_frames_are_not_drawn(truth_clip):
     R = sc.camera.frames(drawn.shape[0]).R
     axis = np.degrees(np.arcsin(-np.median(R[:, 2, 1])))  # the optical axis: forward · Y is −sin(elevation)
     assert abs(camera_elevation(sc.camera, drawn) - axis) < 1e-6
+
+
+def test_blank_frames_count_against_no_marker(scene, other_walk):
+    """Half the frames left blank (in-betweens not annotated), every marker drawn on the others: the prior
+    is fitted, the blank frames get no reprojection error, and the drawn frames' depth is near the truth."""
+    d = scene.drawing
+    pts = d.points.copy()
+    pts[1::2] = np.nan
+    pts[2:6] = np.nan
+    blank = DrawnSequence(d.markers, pts, d.image_size, d.fps)
+    al = align_prior(blank, other_walk.markers(), other_walk.profile.markers, other_walk.motion.fps,
+                     camera=scene.camera)
+    drawn = np.isfinite(pts[..., 0]).any(axis=1)
+    assert drawn.sum() < d.n_frames / 2
+    assert np.isnan(al.registration.per_frame_px[~drawn]).all() and np.isfinite(al.registration.per_frame_px[drawn]).all()
+    depth_err = np.abs(scene.camera.frames(d.n_frames).depth(al.prior_points) - scene.depth)[drawn].mean()
+    print(f"{drawn.sum()} of {d.n_frames} frames drawn: depth error {depth_err:.3f} m")
+    assert depth_err < 0.15
 
 
 def test_known_camera_registration(scene, truth_clip, other_walk):

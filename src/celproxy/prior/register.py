@@ -44,7 +44,7 @@ class Registration:
     yaw : ψ, degrees about +Y. translation : (3,) metres, y = 0. scale : s (1 when not fitted).
     slide : (F, 2) metres, the per-frame horizontal offset (x, z). points : (F, M, 3) metres, the
     registered prior. rms_px : RMS reprojection error over visible markers; per_frame_px : (F,) the same
-    per frame. centre : (3,) metres, the prior's centre on the floor (y = 0). floor : metres added to the
+    per frame (NaN on a frame with nothing drawn). centre : (3,) metres, the prior's centre on the floor (y = 0). floor : metres added to the
     prior's heights first (:func:`floor_shift`).
     """
 
@@ -244,8 +244,11 @@ def register_prior(
         x = x0[:N_GLOBAL] if best is None else best.x
     pts = _apply(x, prior, centre)
     err = np.linalg.norm(cam.project(pts) - drawn, axis=-1)
-    per_frame = np.sqrt(np.nanmean(np.where(vis, err, np.nan) ** 2, axis=1))
-    rms = float(np.sqrt(np.nanmean(np.where(vis, err, np.nan) ** 2)))
+    seen = vis & np.isfinite(err)
+    sq = np.where(seen, err, 0.0) ** 2
+    n = seen.sum(axis=1)
+    per_frame = np.where(n > 0, np.sqrt(sq.sum(axis=1) / np.maximum(n, 1)), np.nan)  # NaN: a frame not drawn
+    rms = float(np.sqrt(sq.sum() / seen.sum())) if seen.any() else float("nan")
     if not np.isfinite(rms):
         raise EstimationError("registration: the prior could not be placed in front of the camera")
     offsets = x[N_GLOBAL:].reshape(F, 2) if slide else np.zeros((F, 2))

@@ -516,7 +516,7 @@ def search_library(
     visible = ~np.isnan(drawing.points[..., 0])
     drawn_names = tuple(drawing.markers[c] for c in feature_columns(visible))
     if len(drawn_names) < MIN_MARKERS:
-        raise InputError(f"the drawing has only {len(drawn_names)} marker(s) drawn in at least half of its frames; "
+        raise InputError(f"the drawing has only {len(drawn_names)} marker(s) drawn in at least half of its frames drawn; "
                          f"the search needs {MIN_MARKERS} or more", field="markers")
     q_rate = min(float(drawing.fps), SEARCH_MAX_RATE)
     F = drawing.points.shape[0]

@@ -25,7 +25,7 @@ __all__ = ["TimeWarp", "FEATURE_MIN_VISIBLE", "PRIOR_OVERSAMPLING", "feature_col
            "fill_gaps", "resample", "time_warp", "warp_path", "pose_distances", "steps_for", "smooth_times",
            "sample_prior"]
 
-#: A marker enters the DTW feature when it is drawn in at least this fraction of the frames.
+#: A marker enters the DTW feature when it is drawn in at least this fraction of the frames drawn.
 FEATURE_MIN_VISIBLE: float = 0.5
 #: The prior is resampled to this many samples per drawn frame before warping.
 PRIOR_OVERSAMPLING: int = 2
@@ -50,8 +50,12 @@ class TimeWarp:
 
 
 def feature_columns(visible: np.ndarray, min_fraction: float = FEATURE_MIN_VISIBLE) -> np.ndarray:
-    """Columns of markers drawn in at least ``min_fraction`` of the frames. ``visible``: (F, M) bool."""
-    return np.flatnonzero(visible.mean(axis=0) >= min_fraction)
+    """Columns of markers drawn in at least ``min_fraction`` of the frames drawn (those with any marker:
+    a blank frame, an in-between not annotated, counts against no marker). ``visible``: (F, M) bool."""
+    drawn = visible.any(axis=1)
+    if not drawn.any():
+        return np.zeros(0, int)
+    return np.flatnonzero(visible[drawn].mean(axis=0) >= min_fraction)
 
 
 def fill_gaps(points: np.ndarray) -> np.ndarray:
@@ -230,7 +234,7 @@ def time_warp(
     if len(columns) < 3:
         raise EstimationError(
             f"time warp: only {len(columns)} marker(s) are drawn in at least {FEATURE_MIN_VISIBLE:.0%} of "
-            "the frames; need 3 or more to compare poses"
+            "the frames drawn; need 3 or more to compare poses"
         )
     d = fill_gaps(drawn[:, columns])
     rate = drawn_fps * PRIOR_OVERSAMPLING
