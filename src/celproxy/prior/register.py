@@ -44,8 +44,8 @@ class Registration:
     yaw : ψ, degrees about +Y. translation : (3,) metres, y = 0. scale : s (1 when not fitted).
     slide : (F, 2) metres, the per-frame horizontal offset (x, z). points : (F, M, 3) metres, the
     registered prior. rms_px : RMS reprojection error over visible markers; per_frame_px : (F,) the same
-    per frame (NaN on a frame with nothing drawn). centre : (3,) metres, the prior's centre on the floor (y = 0). floor : metres added to the
-    prior's heights first (:func:`floor_shift`).
+    per frame (NaN on a frame with nothing drawn). centre : (3,) metres, the prior's centre on the floor
+    (y = 0). floor : metres added to the prior's heights first (:func:`floor_shift`).
     """
 
     yaw: float
