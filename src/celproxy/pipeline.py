@@ -383,12 +383,10 @@ def camera_elevation(camera: Camera, drawn: np.ndarray) -> float:
     F = drawn.shape[0]
     cam = camera.frames(F)
     ok = np.isfinite(drawn[..., 0]).any(axis=1)
-    if ok.any():
-        centre = np.nanmedian(drawn[ok], axis=1)
-    else:
+    if not ok.any():  # nothing drawn: the image centre's ray
         ok[:] = True
-        centre = np.tile(np.asarray(cam.image_size, float) / 2, (F, 1))
-    pix = np.concatenate([centre, np.ones((len(centre), 1))], axis=1)
+        drawn = np.broadcast_to(np.asarray(cam.image_size, float) / 2, (F, 1, 2))
+    pix = np.concatenate([np.nanmedian(drawn[ok], axis=1), np.ones((int(ok.sum()), 1))], axis=1)
     rays = np.einsum("fji,fj->fi", cam.R[ok], np.linalg.solve(cam.K[ok], pix[..., None])[..., 0])  # Rᵀ K⁻¹ x
     back = -rays / np.linalg.norm(rays, axis=1, keepdims=True)
     return float(np.degrees(np.arcsin(np.median(back[:, 1]))))

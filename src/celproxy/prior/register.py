@@ -27,11 +27,11 @@ from scipy.optimize import least_squares
 
 from ..config import MIN_MARKERS, REGISTRATION_WEIGHTS, WARP_SETTINGS, RegistrationWeights, WarpSettings
 from ..core.camera import Camera
-from ..core.markers import FOOT_MARKERS, mirror_name
+from ..core.markers import FOOT_MARKERS
 from ..core.rotations import rotation_y
 from ..errors import EstimationError
 from .timewarp import PRIOR_OVERSAMPLING, sample_prior, smooth_times, steps_for, warp_path
-from .view import reflect_prior
+from .view import mirror_permutation, reflect_prior
 
 __all__ = ["Registration", "register_prior", "retime", "CameraFit", "fit_under_camera", "floor_shift", "FloorAnchors",
            "floor_anchors", "floor_heights"]
@@ -125,8 +125,7 @@ def floor_heights(prior: np.ndarray, names: tuple[str, ...], percentile: float) 
     14 cm, 24 cm at the 5th percentile, the left 10 cm) leaves that side's percentile in the air, where
     an anchor at that height puts the figure too near. prior (N, M, 3) metres."""
     low = np.percentile(prior[:, :, 1], percentile, axis=0)
-    twin = [names.index(mirror_name(m)) if mirror_name(m) in names else i for i, m in enumerate(names)]
-    return np.minimum(low, low[twin])
+    return np.minimum(low, low[mirror_permutation(names)])
 
 
 def floor_anchors(drawn: np.ndarray, camera: Camera, feet: np.ndarray, heights: np.ndarray, fps: float,
